@@ -390,3 +390,154 @@ fn two_runs_give_the_same_bits() {
     };
     assert_eq!(go(), go());
 }
+
+/// The shipped rig with its rollers on the differential gear (Figure 6.1).
+fn differential_rig() -> &'static rig_config::LoadedRig {
+    static RIG: OnceLock<rig_config::LoadedRig> = OnceLock::new();
+    RIG.get_or_init(|| {
+        let mut r = rig().clone();
+        r.config.rollers.coupling = rig_config::rig::RollerCoupling::Differential;
+        r
+    })
+}
+
+/// Rolls at 20 m/s under the speed loop with a constant secondary-motor torque `t_d` (N m) for
+/// `seconds`; returns the last measurements.
+fn roll_with_differential(rig: &rig_config::LoadedRig, t_d: f64, seconds: f64) -> Measurements {
+    let mut p = RigPlant::with_table(rig, roller_table(), RigOptions::default()).expect("plant");
+    p.preload(80.0e3, 80.0e3);
+    p.set_speed(20.0);
+    let mut c = Loop::new();
+    let mut m = p.step(&Commands::default(), DT);
+    for _ in 0..(seconds / DT).round() as usize {
+        let mut cmd = c.commands(&m, [80.0e3, 80.0e3, 0.0, 0.0, 20.0], DT);
+        cmd.differential_torque = t_d;
+        m = p.step(&cmd, DT);
+    }
+    assert_eq!(p.faults().contact, 0);
+    m
+}
+
+/// Figure 6.1's differential gear: in steady state each roller's torques balance,
+/// `J Omega_l' = T_m/2 - T_d + s_l F_x,l = 0` and `J Omega_r' = T_m/2 + T_d + s_r F_x,r = 0`, and
+/// the free wheelset's spin balance `r_l F_x,l + r_r F_x,r = 0` leaves T_m ~ 0: the secondary
+/// motor's torque shows up as equal and opposite longitudinal contact forces
+/// `F_x,r - F_x,l = -2 T_d / s0`, carried by a speed difference of its sign. On the rigid shaft
+/// the same command does nothing.
+#[test]
+fn the_differential_gear_turns_its_torque_into_opposite_longitudinal_forces() {
+    let t_d = 2.0e3;
+    let s0 = rig().config.geometry.roller_radius_m;
+    let m = roll_with_differential(differential_rig(), t_d, 6.0);
+    let c = m.contact;
+    let expected = -2.0 * t_d / s0;
+    println!(
+        "T_d {t_d} N m: F_x L {:.1} N, R {:.1} N, difference {:.1} N (expected {expected:.1}), \
+         speed difference {:.3e} m/s, wheelset yaw {:.3e} rad",
+        c.longitudinal_left,
+        c.longitudinal_right,
+        c.longitudinal_right - c.longitudinal_left,
+        m.speed_difference,
+        m.wheelset_yaw
+    );
+    // 2 %: the rolling radii at the contact differ from s0 by the contact positions (the yawed
+    // wheelset moves laterally), and the residual of the speed loop.
+    let diff = c.longitudinal_right - c.longitudinal_left;
+    assert!(
+        (diff - expected).abs() < 0.02 * expected.abs(),
+        "F_x,r - F_x,l = {diff} N, expected {expected} N"
+    );
+    assert!(
+        (c.longitudinal_right + c.longitudinal_left).abs() < 0.02 * expected.abs(),
+        "the free wheelset carries no net longitudinal force: {c:?}"
+    );
+    assert!(
+        m.speed_difference > 0.0,
+        "the right roller is driven forwards: {}",
+        m.speed_difference
+    );
+
+    let rigid = roll_with_differential(rig(), t_d, 2.0);
+    assert_eq!(rigid.speed_difference, 0.0, "one shaft: {rigid:?}");
+    assert!(
+        (rigid.contact.longitudinal_right - rigid.contact.longitudinal_left).abs()
+            < 1e-3 * expected.abs(),
+        "{:?}",
+        rigid.contact
+    );
+}
+
+/// Mean angular frequency (rad/s) of a sampled oscillation from its zero crossings (linear
+/// interpolation between samples `dt` apart), over whole periods.
+fn zero_crossing_frequency(x: &[f64], dt: f64) -> f64 {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let mut crossings = Vec::new();
+    for (k, w) in x.windows(2).enumerate() {
+        let (a, b) = (w[0] - mean, w[1] - mean);
+        if a < 0.0 && b >= 0.0 {
+            crossings.push((k as f64 + a / (a - b)) * dt);
+        }
+    }
+    assert!(
+        crossings.len() >= 10,
+        "{} upward crossings",
+        crossings.len()
+    );
+    let periods = (crossings.len() - 1) as f64;
+    2.0 * std::f64::consts::PI * periods / (crossings[crossings.len() - 1] - crossings[0])
+}
+
+/// The de-crowning moment (4.3) is a negative yaw stiffness `K_dc = N l^2 / (r0 + s0)`: the free
+/// yaw oscillation of the loaded wheelset at rest (no creep, primary dampers removed) on its
+/// primary yaw stiffness is slower with it, by exactly `omega_0^2 - omega_dc^2 = K_dc / I_z`
+/// (the geometry's own yaw stiffness is in both runs).
+#[test]
+fn decrowning_lowers_the_wheelset_yaw_stiffness_by_n_l2_over_r0_plus_s0() {
+    let mut undamped = rig().clone();
+    let ps = &mut undamped.config.primary_suspension;
+    ps.cx_n_s_per_m = 0.0;
+    ps.cy_n_s_per_m = 0.0;
+    let frequency = |decrowning: bool| {
+        let mut p = RigPlant::with_table(
+            &undamped,
+            roller_table(),
+            RigOptions {
+                decrowning,
+                contact_interval: 1,
+                ..RigOptions::default()
+            },
+        )
+        .expect("plant");
+        p.preload(80.0e3, 80.0e3);
+        p.clamp_half_bogie(true);
+        p.set_wheelset(0.0, 1.0e-3);
+        let mut m = p.step(&Commands::default(), DT);
+        let mut c = Loop::new();
+        let mut yaw = Vec::new();
+        for _ in 0..2000 {
+            let cmd = c.commands(&m, [80.0e3, 80.0e3, 0.0, 0.0, 0.0], DT);
+            m = p.step(&cmd, DT);
+            yaw.push(m.wheelset_yaw);
+        }
+        let e = p.last_eval();
+        (
+            zero_crossing_frequency(&yaw, DT),
+            e.wheels[0].n + e.wheels[1].n,
+            e.entry.l,
+        )
+    };
+    let (w_dc, n, l) = frequency(true);
+    let (w_0, _, _) = frequency(false);
+    let g = &rig().config.geometry;
+    let iz = rig().config.wheelset.yaw_inertia_kg_m2;
+    let k_dc = n * l * l / (g.wheel_radius_m + g.roller_radius_m);
+    let measured = (w_0 * w_0 - w_dc * w_dc) * iz;
+    println!(
+        "yaw frequency {w_0:.4} rad/s without, {w_dc:.4} rad/s with de-crowning: stiffness drop \
+         {measured:.0} N m/rad against K_dc = {k_dc:.0} N m/rad"
+    );
+    assert!(w_dc < w_0, "de-crowning must soften the yaw motion");
+    // 10 %: (4.3) is the small-angle, centred-contact form; the plant takes the normals' tilt at
+    // the contact points the geometry finds (the static check above bounds the same 10 %).
+    assert!((measured - k_dc).abs() < 0.1 * k_dc, "{measured} vs {k_dc}");
+}
