@@ -1,34 +1,14 @@
 //! Physics tests of the rig plant and the track plant on the shipped rig (section 4.4).
 
-use rig_plant::contact::Surface;
-use rig_plant::geometry::{GeometryTable, TableGrid};
+mod common;
+use common::{rail_table, rig, roller_table};
+
 use rig_plant::plant::{Commands, Measurements};
 use rig_plant::rig::{RigOptions, RigPlant};
 use rig_plant::track::G;
 use rig_plant::track::{SpeedProfile, TrackLayout, TrackRun};
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
 use std::sync::OnceLock;
-
-fn rig() -> &'static rig_config::LoadedRig {
-    static RIG: OnceLock<rig_config::LoadedRig> = OnceLock::new();
-    RIG.get_or_init(
-        || match rig_config::load_rig(&rig_config::default_rig_path()) {
-            Ok(r) => r,
-            Err(e) => panic!("shipped rig: {e}"),
-        },
-    )
-}
-
-fn roller_table() -> GeometryTable {
-    static T: OnceLock<GeometryTable> = OnceLock::new();
-    T.get_or_init(|| {
-        let g = rig_plant::setup::contact_geometry(rig()).expect("geometry");
-        let s0 = rig().config.geometry.roller_radius_m;
-        GeometryTable::build(&g, Surface::Roller { radius: s0 }, TableGrid::default())
-            .expect("table")
-    })
-    .clone()
-}
 
 fn plant(options: RigOptions) -> RigPlant {
     RigPlant::with_table(rig(), roller_table(), options).expect("plant")
@@ -269,15 +249,6 @@ fn straight_run(v: f64) -> TrackRun {
         layout: TrackLayout::straight(1.0e4).expect("layout"),
         profile: SpeedProfile::constant(v).expect("profile"),
     }
-}
-
-fn rail_table() -> GeometryTable {
-    static T: OnceLock<GeometryTable> = OnceLock::new();
-    T.get_or_init(|| {
-        let g = rig_plant::setup::contact_geometry(rig()).expect("geometry");
-        GeometryTable::build(&g, Surface::Rail, TableGrid::default()).expect("table")
-    })
-    .clone()
 }
 
 /// Largest |y| in the last second of 4 s from a 3 mm lateral offset, suspended wheelset

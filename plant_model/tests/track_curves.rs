@@ -2,31 +2,13 @@
 //! wheelset's share of the vehicle in the full curve, the load transfer and the angle of attack
 //! ordered as the cant deficiency and the curvature are, and mirror symmetry of the two hands.
 
-use rig_plant::contact::Surface;
-use rig_plant::geometry::{GeometryTable, TableGrid};
+mod common;
+use common::{rail_table, rig};
+
 use rig_plant::rig::mechanics::{YB, YBD, YWD};
 use rig_plant::track::{G, Hand, TrackCase};
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
 use std::sync::OnceLock;
-
-fn rig() -> &'static rig_config::LoadedRig {
-    static RIG: OnceLock<rig_config::LoadedRig> = OnceLock::new();
-    RIG.get_or_init(
-        || match rig_config::load_rig(&rig_config::default_rig_path()) {
-            Ok(r) => r,
-            Err(e) => panic!("shipped rig: {e}"),
-        },
-    )
-}
-
-fn rail_table() -> GeometryTable {
-    static T: OnceLock<GeometryTable> = OnceLock::new();
-    T.get_or_init(|| {
-        let g = rig_plant::setup::contact_geometry(rig()).expect("geometry");
-        GeometryTable::build(&g, Surface::Rail, TableGrid::default()).expect("table")
-    })
-    .clone()
-}
 
 /// Means over the second half of the full curve (the entry transient has settled).
 #[derive(Debug, Clone, Copy)]
