@@ -1,5 +1,9 @@
 //! The real-time loop allocates nothing between its first and its last tick: a counting global
 //! allocator, counting on the loop's thread only, is read by the tick itself. No time is asserted.
+//!
+//! The other allocation tests use `allocation_counter::measure`, which counts a closure on the
+//! calling thread; the loop runs on a thread of its own and only its ticks can read a counter,
+//! so this test keeps its own.
 
 use rig_config::rig::LoopConfig;
 use rig_controller::rt::{RtOptions, TickInfo, run_realtime};

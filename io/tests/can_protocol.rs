@@ -8,29 +8,6 @@ use rig_io::backend::BackendError;
 use rig_io::can::codec::{self, Alarm, BusError, Frame, NmtState, err};
 use rig_io::can::protocol::{Event, Protocol, TxBuf};
 use rig_plant::plant::{Commands, Measurements};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-// ---- allocation counter (this thread only, while armed) ----
-
-struct Counting;
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ARMED.with(|a| a.get()) {
-            ALLOCS.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
-#[global_allocator]
-static A: Counting = Counting;
 
 // ---- a synthetic rig: the drives' side ----
 
@@ -750,32 +727,32 @@ fn the_cycle_does_not_allocate() {
         probe.cycle().unwrap();
         answers.push(probe.rig.answer(&probe.tx));
     }
-    ARMED.with(|a| a.set(true));
-    for a in &answers {
-        r.now += MS;
-        r.tx.clear();
-        r.p.begin_cycle(
-            &Commands {
-                yaw_torque: 1e9,
-                ..Commands::default()
-            },
-            r.now,
-            &mut r.tx,
-        );
-        for (i, f) in a {
-            r.p.on_frame(*i, f, r.now);
+    let info = allocation_counter::measure(|| {
+        for a in &answers {
+            r.now += MS;
+            r.tx.clear();
+            r.p.begin_cycle(
+                &Commands {
+                    yaw_torque: 1e9,
+                    ..Commands::default()
+                },
+                r.now,
+                &mut r.tx,
+            );
+            for (i, f) in a {
+                r.p.on_frame(*i, f, r.now);
+            }
+            r.p.on_frame(0, &Frame::new(0x123, &[1]), r.now);
+            r.p.on_bus_error(
+                0,
+                &BusError {
+                    error_passive: true,
+                    ..BusError::default()
+                },
+            );
+            let _ = r.p.end_cycle(r.now, DT);
+            while r.p.pop_event().is_some() {}
         }
-        r.p.on_frame(0, &Frame::new(0x123, &[1]), r.now);
-        r.p.on_bus_error(
-            0,
-            &BusError {
-                error_passive: true,
-                ..BusError::default()
-            },
-        );
-        let _ = r.p.end_cycle(r.now, DT);
-        while r.p.pop_event().is_some() {}
-    }
-    ARMED.with(|a| a.set(false));
-    assert_eq!(ALLOCS.with(|c| c.get()), 0);
+    });
+    assert_eq!(info.count_total, 0);
 }

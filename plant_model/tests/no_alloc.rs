@@ -1,33 +1,10 @@
-//! `RigPlant::step` and `TrackPlant::step` allocate nothing (a counting global allocator).
+//! `RigPlant::step` and `TrackPlant::step` allocate nothing (allocations counted on the test's thread).
 
 use rig_plant::contact::NormalModel;
 use rig_plant::plant::Commands;
 use rig_plant::rig::{RigOptions, RigPlant};
 use rig_plant::track::TrackCase;
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 fn grid() -> rig_plant::geometry::TableGrid {
     // A coarse grid: the step's cost and allocations do not depend on it.
@@ -45,6 +22,9 @@ fn grid() -> rig_plant::geometry::TableGrid {
 /// wheelset displaced) and counts allocations; Hertz and EKP.
 #[test]
 fn steps_allocate_nothing() {
+    // The counter is live in this binary.
+    let probe = allocation_counter::measure(|| drop(std::hint::black_box(vec![0u8; 8])));
+    assert_eq!(probe.count_total, 1);
     let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
     for model in [NormalModel::Hertz, NormalModel::Ekp] {
         let mut p = RigPlant::with_options(
@@ -69,12 +49,12 @@ fn steps_allocate_nothing() {
             differential_torque: 0.0,
         };
         p.step(&cmd, 1e-3);
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for _ in 0..200 {
-            std::hint::black_box(p.step(&cmd, 1e-3));
-        }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
-        assert_eq!(after - before, 0, "{model:?}: RigPlant::step allocated");
+        let info = allocation_counter::measure(|| {
+            for _ in 0..200 {
+                std::hint::black_box(p.step(&cmd, 1e-3));
+            }
+        });
+        assert_eq!(info.count_total, 0, "{model:?}: RigPlant::step allocated");
     }
     let case = TrackCase::table_6_1(1).expect("case 1");
     let mut options = TrackOptions::for_rig(&rig);
@@ -82,13 +62,10 @@ fn steps_allocate_nothing() {
     options.contact_interval = 1;
     let mut t = TrackPlant::new(&rig, case.run().expect("run"), options).expect("track plant");
     t.step(1e-3);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for _ in 0..200 {
-        std::hint::black_box(t.step(1e-3));
-    }
-    assert_eq!(
-        ALLOCATIONS.load(Ordering::SeqCst) - before,
-        0,
-        "TrackPlant::step allocated"
-    );
+    let info = allocation_counter::measure(|| {
+        for _ in 0..200 {
+            std::hint::black_box(t.step(1e-3));
+        }
+    });
+    assert_eq!(info.count_total, 0, "TrackPlant::step allocated");
 }

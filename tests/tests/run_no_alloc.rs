@@ -7,36 +7,6 @@ use rig_controller::run::{RunOptions, run};
 use rig_plant::contact::Surface;
 use rig_plant::geometry::{GeometryTable, TableGrid};
 use rig_plant::rig::{RigOptions, RigPlant};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocs() -> u64 {
-    ALLOCS.with(|c| c.get())
-}
-
 #[test]
 fn a_run_tick_allocates_nothing() {
     let rig = rig_config::load_rig(&rig_config::default_rig_path()).unwrap();
@@ -56,12 +26,16 @@ fn a_run_tick_allocates_nothing() {
             socket: None,
             scripted: vec![],
         };
-        let before = allocs();
-        let summary = run(&rig, &test, &mut plant, "plant", &opts).unwrap();
-        counts.push(allocs() - before);
+        let mut summary = None;
+        let info = allocation_counter::measure(|| {
+            summary = Some(run(&rig, &test, &mut plant, "plant", &opts).unwrap());
+        });
+        counts.push(info.count_total);
+        let summary = summary.expect("the run returned");
         assert_eq!(summary.ticks, (seconds * 1000.0) as u64);
         assert_eq!(summary.dropped_log_records, 0);
     }
+    assert!(counts[0] > 0, "the counter counts the run's set-up");
     assert_eq!(
         counts[0], counts[1],
         "allocations on the tick thread: {} for 1 s, {} for 3 s",
