@@ -1074,6 +1074,60 @@ impl GeometryTable {
         }
         unpack(&v, self.surface == Surface::Rail)
     }
+
+    /// [`GeometryTable::lookup`] at (y, psi) with the central differences of the height and roll
+    /// over `y +- h` and `psi +- h`: `(entry, [dheight/dy, dheight/dpsi], [droll/dy, droll/dpsi])`.
+    /// Where both differences stay inside the cell of (y, psi) (and inside the grid) they are
+    /// the bilinear interpolant's partial derivatives in that cell, taken from its four nodes
+    /// (one lookup instead of five; equal to the differences up to rounding); otherwise the
+    /// differences are formed from four more lookups, as before. Allocation-free.
+    pub fn lookup_with_slopes(&self, y: f64, psi: f64, h: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
+        let g = &self.grid;
+        let sy = (g.ny - 1) as f64 / (g.y_max - g.y_min);
+        let sp = (g.npsi - 1) as f64 / (g.psi_max - g.psi_min);
+        let raw_y = |y: f64| (y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64;
+        let raw_p = |p: f64| (p - g.psi_min) / (g.psi_max - g.psi_min) * (g.npsi - 1) as f64;
+        let fy = raw_y(y);
+        let fp = raw_p(psi);
+        let inside = |f: f64, n: usize| f.is_finite() && f >= 0.0 && f <= (n - 1) as f64;
+        if inside(fy, g.ny) && inside(fp, g.npsi) {
+            let i = (fy as usize).min(g.ny - 2);
+            let j = (fp as usize).min(g.npsi - 2);
+            let (yl, yh) = (raw_y(y - h), raw_y(y + h));
+            let (pl, ph) = (raw_p(psi - h), raw_p(psi + h));
+            let in_cell = |lo: f64, hi: f64, k: usize| lo >= k as f64 && hi <= (k + 1) as f64;
+            if in_cell(yl, yh, i) && in_cell(pl, ph, j) {
+                let (ty, tp) = (fy - i as f64, fp - j as f64);
+                let n00 = &self.nodes[j * g.ny + i];
+                let n10 = &self.nodes[j * g.ny + i + 1];
+                let n01 = &self.nodes[(j + 1) * g.ny + i];
+                let n11 = &self.nodes[(j + 1) * g.ny + i + 1];
+                let mut v = [0.0; NF];
+                for k in 0..NF {
+                    v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
+                        + tp * ((1.0 - ty) * n01[k] + ty * n11[k]);
+                }
+                let d = |k: usize| {
+                    [
+                        ((1.0 - tp) * (n10[k] - n00[k]) + tp * (n11[k] - n01[k])) * sy,
+                        ((1.0 - ty) * (n01[k] - n00[k]) + ty * (n11[k] - n10[k])) * sp,
+                    ]
+                };
+                return (unpack(&v, self.surface == Surface::Rail), d(16), d(17));
+            }
+        }
+        let e = self.lookup(y, psi);
+        let yp = self.lookup(y + h, psi);
+        let ym = self.lookup(y - h, psi);
+        let pp = self.lookup(y, psi + h);
+        let pm = self.lookup(y, psi - h);
+        let k = 0.5 / h;
+        (
+            e,
+            [(yp.height - ym.height) * k, (pp.height - pm.height) * k],
+            [(yp.roll - ym.roll) * k, (pp.roll - pm.roll) * k],
+        )
+    }
 }
 
 /// Lateral sections of each wheel's primary contact point precomputed at the nodes of a
@@ -1272,6 +1326,66 @@ mod tests {
     }
 
     const ROLLER1: Surface = Surface::Roller { radius: 1.0 };
+
+    /// `lookup_with_slopes` gives `lookup`'s entry (the same bits) and the central differences
+    /// of height and roll: equal to them up to rounding inside a cell (the bilinear slopes),
+    /// and the differences themselves where `+-h` leaves the cell or the grid. Points all over
+    /// the grid, on and next to nodes, at and outside the edges; rollers and rail.
+    #[test]
+    fn lookup_with_slopes_matches_central_differences() {
+        let g = geometry();
+        let grid = TableGrid {
+            y_min: -0.006,
+            y_max: 0.006,
+            ny: 13,
+            psi_min: -0.02,
+            psi_max: 0.02,
+            npsi: 5,
+        };
+        let h = 1.0e-5;
+        let mut worst = 0.0f64;
+        let mut n = 0;
+        for surface in [ROLLER1, Surface::Rail] {
+            let t = GeometryTable::build(&g, surface, grid).expect("table");
+            let mut ys: Vec<f64> = (0..=200)
+                .map(|k| -0.007 + 0.014 * k as f64 / 200.0)
+                .collect();
+            let mut ps: Vec<f64> = (0..=40).map(|k| -0.025 + 0.05 * k as f64 / 40.0).collect();
+            // next to nodes, inside and outside +-h
+            for k in 0..grid.ny {
+                let y = grid.y_min + 1.0e-3 * k as f64;
+                ys.extend([y, y + 0.5 * h, y - 0.5 * h, y + 2.0 * h, y - 2.0 * h]);
+            }
+            for k in 0..grid.npsi {
+                let p = grid.psi_min + 1.0e-2 * k as f64;
+                ps.extend([p, p + 0.5 * h, p - 2.0 * h]);
+            }
+            for &y in &ys {
+                for &psi in &ps {
+                    let (e, dh, dr) = t.lookup_with_slopes(y, psi, h);
+                    assert_eq!(e, t.lookup(y, psi), "entry at ({y}, {psi})");
+                    let yp = t.lookup(y + h, psi);
+                    let ym = t.lookup(y - h, psi);
+                    let pp = t.lookup(y, psi + h);
+                    let pm = t.lookup(y, psi - h);
+                    let k = 0.5 / h;
+                    let cd = [
+                        (yp.height - ym.height) * k,
+                        (pp.height - pm.height) * k,
+                        (yp.roll - ym.roll) * k,
+                        (pp.roll - pm.roll) * k,
+                    ];
+                    for (got, want) in [dh[0], dh[1], dr[0], dr[1]].into_iter().zip(cd) {
+                        let err = (got - want).abs() / want.abs().max(1e-3);
+                        worst = worst.max(err);
+                        assert!(err < 1e-7, "slope {got} against {want} at ({y}, {psi})");
+                    }
+                    n += 1;
+                }
+            }
+        }
+        eprintln!("{n} points: largest slope difference {worst:.2e} (relative, floor 1e-3)");
+    }
 
     /// The lateral sections carry the true lateral curvatures: on the centred wheelset the
     /// S1002 tread is hollow (concave, curvature -F''(S) from the analytic section B of EN 13715)

@@ -218,11 +218,40 @@ pub fn creepages(
     m: &WheelsetMotion,
     g: &ContactKinematics,
 ) -> Result<Creepage, KinematicsError> {
-    let (beta, omega_ro, v_surface) = check(m, g)?;
-    let (sp, cp) = m.psi.sin_cos();
-    let (sf, cf) = m.phi.sin_cos();
-    let (sb, cb) = beta.sin_cos();
-    let (sd, cd) = g.delta.sin_cos();
+    let beta = if g.s0.is_finite() { g.beta } else { 0.0 };
+    let trig = AngleTrig {
+        psi: m.psi.sin_cos(),
+        phi: m.phi.sin_cos(),
+        beta: beta.sin_cos(),
+        delta: g.delta.sin_cos(),
+    };
+    creepages_with(side, m, g, &trig)
+}
+
+/// `(sin, cos)` of the angles of [`creepages`]: wheelset yaw psi and roll phi, shift angle beta
+/// (0 on track) and contact angle delta.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleTrig {
+    pub psi: (f64, f64),
+    pub phi: (f64, f64),
+    pub beta: (f64, f64),
+    pub delta: (f64, f64),
+}
+
+/// [`creepages`] with the sines and cosines of its angles given (the plant has them from its
+/// contact frames); `trig` must be those of `m.psi`, `m.phi`, `g.beta` (0 on track) and
+/// `g.delta`. The same arithmetic, so the same bits.
+pub fn creepages_with(
+    side: Side,
+    m: &WheelsetMotion,
+    g: &ContactKinematics,
+    trig: &AngleTrig,
+) -> Result<Creepage, KinematicsError> {
+    let (_, omega_ro, v_surface) = check(m, g)?;
+    let (sp, cp) = trig.psi;
+    let (sf, cf) = trig.phi;
+    let (sb, cb) = trig.beta;
+    let (sd, cd) = trig.delta;
     // (3.25)
     let a_w2i: M3 = [
         [cp, -sp, 0.0],
