@@ -35,6 +35,7 @@
 //! (`THETA_CREEP`) and the suspension modes (`THETA_OSC`; the fastest, the wheelset yaw on
 //! 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free in `step`.
 
+use crate::contact::normal::Discretisation;
 use crate::contact::{NormalModel, Surface};
 use crate::geometry::{GeometryTable, TableGrid};
 use crate::plant::ContactForces;
@@ -70,6 +71,8 @@ pub struct TrackOptions {
     pub grid: TableGrid,
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
+    /// Patch discretisation of KP/EKP in the contact core (as [`crate::rig::RigOptions`]).
+    pub discretisation: Discretisation,
 }
 
 impl TrackOptions {
@@ -91,6 +94,7 @@ impl TrackOptions {
             contact_interval: 10,
             grid: TableGrid::default(),
             normal_model: None,
+            discretisation: Discretisation::RealTime,
         }
     }
 }
@@ -179,8 +183,9 @@ impl TrackPlant {
             .normal_model
             .unwrap_or_else(|| crate::setup::normal_model(rig));
         let geometry = crate::setup::contact_geometry(rig)?;
+        let mut core = ContactCore::new(&geometry, &table, material, model, mu);
+        core.discretisation = options.discretisation;
         let mech = Mechanics::new(p, table, mu, &material);
-        let core = ContactCore::new(geometry, material, model, mu);
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)
             .max(2.0 * p.kx / p.m_w)
             .max(2.0 * p.ky / p.m_w)

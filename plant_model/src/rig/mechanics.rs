@@ -24,8 +24,9 @@
 //!
 //! Not integrated: the wheelset height z_w and roll phi_w, `z_w = h(y_w, psi_w) - h(0, 0)` and
 //! `phi_w = phi(y_w, psi_w)` from the geometry table (the two constraints of the rigid contact);
-//! their rates by the chain rule through the table's local slopes (central differences on the
-//! bilinear table, exact inside a cell).
+//! their rates by the chain rule through the table's local slopes (central differences over
+//! +-1e-5 on the bilinear table, which inside a cell are its bilinear slopes and are taken so,
+//! from the one lookup of the entry: [`GeometryTable::lookup_with_slopes`]).
 //!
 //! # Primary suspension
 //!
@@ -67,9 +68,14 @@
 //!   roll by about 1 mrad (I_x phi'' ~ 0.8 kN m, 1 kN of load transfer), 0.3-1 % of the 110 kN
 //!   wheel load. A negative N_i (a wheel lifting) is set to 0 and counted (the plant does not
 //!   model lift-off).
-//! * Creep forces: the contact core (sections from the table's scalars, `solve_normal` with the
-//!   rig file's model, FASTSIM) is evaluated every `contact_interval` steps at the current
-//!   normal load and creepages ([`CreepLaw::update`]); between evaluations, and inside the
+//! * Creep forces: the contact core (each wheel's primary-point sections blended from the
+//!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
+//!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
+//!   the rig file's model in the [`Discretisation`] of the plant options, by default
+//!   [`Discretisation::RealTime`], 25 strips of 50 elements for KP/EKP, its error against
+//!   50 x 50 stated in `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
+//!   FASTSIM on the patches) is evaluated every `contact_interval` steps at the current
+//!   normal load and creepages ([`ContactCore::update`]); between evaluations, and inside the
 //!   integrator's stages, the forces follow Kalker's linear law on the core's patch
 //!   (`F = -G c^2 C xi`, c = sqrt(a b), Hertzian scaling c ~ N^(1/3)) saturated by
 //!   Shen-Hedrick-Elkins, plus the frozen difference between FASTSIM and that law at the
@@ -81,14 +87,16 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use crate::contact::{ContactError, solve_normal};
+use crate::contact::ContactError;
+use crate::contact::normal::{Discretisation, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    ContactGeometry, ContactPoint, GeometryTable, Side, TableEntry, WheelScalars,
+    ContactGeometry, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
 };
 use crate::kalker::{KalkerError, KalkerTable};
-use crate::kinematics::{ContactKinematics, Creepage, WheelsetMotion, creepages};
+use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
+use std::sync::Arc;
 
 /// Number of mechanical states.
 pub const NM: usize = 15;
@@ -321,11 +329,9 @@ fn mul(m: &M3, v: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// (3.25)
+/// (3.25), from `(sin, cos)` of psi and phi.
 #[inline]
-fn a_w2i(psi: f64, phi: f64) -> M3 {
-    let (sp, cp) = psi.sin_cos();
-    let (sf, cf) = phi.sin_cos();
+fn a_w2i((sp, cp): (f64, f64), (sf, cf): (f64, f64)) -> M3 {
     [
         [cp, -sp, 0.0],
         [sp * cf, cp * cf, -sf],
@@ -333,11 +339,10 @@ fn a_w2i(psi: f64, phi: f64) -> M3 {
     ]
 }
 
-/// A^{i2c} = A^{w2c} A^{i2w}, (3.47)-(3.50): rows are the contact axes in the frame.
+/// A^{i2c} = A^{w2c} A^{i2w}, (3.47)-(3.50): rows are the contact axes in the frame; from
+/// `(sin, cos)` of delta and beta.
 #[inline]
-fn a_i2c(side: Side, delta: f64, beta: f64, w2i: &M3) -> M3 {
-    let (sb, cb) = beta.sin_cos();
-    let (sd, cd) = delta.sin_cos();
+fn a_i2c(side: Side, (sd, cd): (f64, f64), (sb, cb): (f64, f64), w2i: &M3) -> M3 {
     let w2c: M3 = match side {
         Side::Left => [
             [cb, 0.0, sb],
@@ -416,20 +421,13 @@ impl Mechanics {
     }
 
     /// Height (from the centred one) and roll with their partial derivatives in (y, psi).
+    /// Central differences over +-[`SLOPE_STEP`]; inside a table cell they are the bilinear
+    /// slopes of the cell, taken from one lookup ([`GeometryTable::lookup_with_slopes`]).
     #[inline]
     fn constraint(&self, y: f64, psi: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
-        let e = self.lookup(y, psi);
-        let h = SLOPE_STEP;
-        let yp = self.lookup(y + h, psi);
-        let ym = self.lookup(y - h, psi);
-        let pp = self.lookup(y, psi + h);
-        let pm = self.lookup(y, psi - h);
-        let k = 0.5 / h;
-        (
-            e,
-            [(yp.height - ym.height) * k, (pp.height - pm.height) * k],
-            [(yp.roll - ym.roll) * k, (pp.roll - pm.roll) * k],
-        )
+        // The table's lateral coordinate is -y: d/dy = -d/dy_table.
+        let (e, dh, dphi) = self.table.lookup_with_slopes(-y, psi, SLOPE_STEP);
+        (e, [-dh[0], dh[1]], [-dphi[0], dphi[1]])
     }
 
     /// The right-hand side of the mechanics (module doc).
@@ -471,7 +469,8 @@ impl Mechanics {
         }
 
         // Contact geometry, frames and per-newton creep forces of each wheel.
-        let w2i = a_w2i(psi, phi);
+        let (trig_psi, trig_phi) = (psi.sin_cos(), phi.sin_cos());
+        let w2i = a_w2i(trig_psi, trig_phi);
         let axle = [w2i[0][1], w2i[1][1], w2i[2][1]];
         let mut frames = [[[0.0; 3]; 3]; 2];
         let mut u = [[0.0; 3]; 2];
@@ -488,9 +487,15 @@ impl Mechanics {
             let beta = if self.s0.is_finite() { ws.beta } else { 0.0 };
             let l_i = p.b_tape + ws.wheel_lateral;
             let r = ws.rolling_radius;
-            let a = a_i2c(side, ws.contact_angle, beta, &w2i);
+            let trig = AngleTrig {
+                psi: trig_psi,
+                phi: trig_phi,
+                beta: beta.sin_cos(),
+                delta: ws.contact_angle.sin_cos(),
+            };
+            let a = a_i2c(side, trig.delta, trig.beta, &w2i);
             frames[i] = a;
-            let (sbe, cbe) = beta.sin_cos();
+            let (sbe, cbe) = trig.beta;
             // (3.29)/(3.30): left (r sin b, l, -r cos b), right (-r sin b, -l, -r cos b).
             let ubar = [sg * r * sbe, sg * l_i, -r * cbe];
             u[i] = mul(&w2i, &ubar);
@@ -526,7 +531,7 @@ impl Mechanics {
                     r0: p.r0,
                     s0: self.s0,
                 };
-                if let Ok(xi) = creepages(side, &motion, &geo) {
+                if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
                     let nref = self.n_prev[i].max(N_FLOOR);
                     let c = self.laws[i].forces(&xi, nref);
                     per_n[i] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
@@ -683,16 +688,43 @@ impl Mechanics {
 /// Buffers and settings of the contact core evaluation (allocated once).
 #[derive(Clone)]
 pub struct ContactCore {
-    pub geometry: ContactGeometry,
     pub material: Material,
     pub model: NormalModel,
     pub mu: f64,
+    /// Patch discretisation of KP/EKP ([`Discretisation::RealTime`] in the plants).
+    pub discretisation: Discretisation,
+    /// The primary point's sections at the table's nodes, shared by the clones of a plant.
+    pub sections_table: Arc<SectionsTable>,
     pub sections: Box<LocalSections>,
     pub patches: Box<[Patch; MAX_PATCHES]>,
 }
 
 impl ContactCore {
-    pub fn new(geometry: ContactGeometry, material: Material, model: NormalModel, mu: f64) -> Self {
+    /// The core on the sections of `table`'s nodes (built here, `geometry` must be the one the
+    /// table was built with: about 0.1 ms per node; 20.9 MB for the default grid on rollers,
+    /// 15.7 MB on rail).
+    pub fn new(
+        geometry: &ContactGeometry,
+        table: &GeometryTable,
+        material: Material,
+        model: NormalModel,
+        mu: f64,
+    ) -> Self {
+        Self::with_sections(
+            Arc::new(SectionsTable::build(geometry, table)),
+            material,
+            model,
+            mu,
+        )
+    }
+
+    /// The core on an already built sections table (of the plant's geometry table).
+    pub fn with_sections(
+        sections_table: Arc<SectionsTable>,
+        material: Material,
+        model: NormalModel,
+        mu: f64,
+    ) -> Self {
         // Parse the Kalker table now, not in the real-time step.
         let _ = KalkerTable::get();
         let sections = Box::new(LocalSections {
@@ -706,10 +738,11 @@ impl ContactCore {
             surface: Surface::Rail,
         });
         ContactCore {
-            geometry,
             material,
             model,
             mu,
+            discretisation: Discretisation::RealTime,
+            sections_table,
             sections,
             patches: Box::new(std::array::from_fn(|_| Patch::empty())),
         }
@@ -773,39 +806,15 @@ impl ContactCore {
         if n <= 0.0 {
             return Ok(());
         }
-        let ws = match side {
-            Side::Left => &e.entry.left,
-            Side::Right => &e.entry.right,
-        };
-        let point = ContactPoint {
-            wheel_lateral: ws.wheel_lateral,
-            rail_lateral: ws.rail_lateral,
-            x: ws.x,
-            l: mech.p.b_tape + ws.wheel_lateral,
-            rolling_radius: ws.rolling_radius,
-            roller_radius: ws.roller_radius,
-            contact_angle: ws.contact_angle,
-            contact_angle_track: ws.contact_angle_track,
-            beta: ws.beta,
-            theta: 0.0,
-            gap: 0.0,
-        };
-        let surface = mech.table.surface();
-        *self.sections = self.geometry.sections_at(
-            side,
-            &point,
-            None,
-            -y,
-            e.entry.roll,
-            e.entry.height,
-            psi,
-            surface,
-        );
-        let k = solve_normal(
+        // The table's lateral coordinate is -y (towards the right rail).
+        self.sections_table
+            .lookup_into(side, -y, psi, &mut self.sections);
+        let k = solve_normal_with(
             self.model,
             &self.sections,
             n,
             &self.material,
+            self.discretisation,
             &mut self.patches,
         )?;
         let params = FastsimParams {

@@ -57,6 +57,7 @@
 pub mod mechanics;
 
 use crate::actuator::{ActuatorError, Electromechanical, Hydraulic, HydraulicState};
+use crate::contact::normal::Discretisation;
 use crate::contact::{Material, NormalModel, Surface};
 use crate::geometry::{GeometryError, GeometryTable, TableGrid};
 use crate::plant::{Commands, ContactForces, Measurements};
@@ -115,6 +116,10 @@ pub struct RigOptions {
     pub grid: TableGrid,
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
+    /// Patch discretisation of KP/EKP in the contact core (default
+    /// [`Discretisation::RealTime`], 25 strips; its error against 50 x 50 is stated in
+    /// `contact::normal`'s test `realtime_discretisation_error_against_50x50`).
+    pub discretisation: Discretisation,
     /// Sensor models and the noise seed.
     pub sensors: SensorModels,
     pub seed: u64,
@@ -128,6 +133,7 @@ impl Default for RigOptions {
             nominal_wheel_load: 110.0e3,
             grid: TableGrid::default(),
             normal_model: None,
+            discretisation: Discretisation::RealTime,
             sensors: SensorModels::exact(),
             seed: 0,
         }
@@ -247,6 +253,9 @@ pub struct RigPlant {
     time: f64,
     tick: u64,
     last: Eval,
+    /// `last` was evaluated at `state` with the current creep laws and `n_prev` (by `refresh`
+    /// or at the end of `step`): the next step's start needs no new evaluation.
+    last_fresh: bool,
     last_measurements: Measurements,
     faults: PlantFaults,
 }
@@ -309,9 +318,10 @@ impl RigPlant {
             .normal_model
             .unwrap_or_else(|| crate::setup::normal_model(rig));
         let geometry = crate::setup::contact_geometry(rig)?;
+        let mut core = ContactCore::new(&geometry, &table, material, model, mu);
+        core.discretisation = options.discretisation;
         let mut mech = Mechanics::new(p, table, mu, &material);
         mech.decrowning = options.decrowning;
-        let core = ContactCore::new(geometry, material, model, mu);
         let a = &c.actuators;
         let vertical = [
             Hydraulic::from_config(&a.vertical_left, 0.5 * p.m_b)?,
@@ -343,6 +353,7 @@ impl RigPlant {
             time: 0.0,
             tick: 0,
             last: Eval::default(),
+            last_fresh: false,
             last_measurements: Measurements::default(),
             faults: PlantFaults::default(),
         };
@@ -421,6 +432,7 @@ impl RigPlant {
                 *v = 0.0;
             }
         }
+        self.refresh();
     }
 
     /// Switches the de-crowning moment (4.3) on or off.
@@ -464,6 +476,7 @@ impl RigPlant {
         };
         let (_, e) = self.rhs(&self.state, &held);
         self.last = e;
+        self.last_fresh = true;
         self.last_measurements = self.measure(&e);
     }
 
@@ -604,8 +617,14 @@ impl RigPlant {
             main,
             diff,
         };
-        // Contact core at the step's start.
-        let (_, mut e0) = self.rhs(&s, &held);
+        // Contact core at the step's start. The wheels, loads and geometry of an evaluation do
+        // not depend on the held inputs (they act on the bogie, rollers and oil only), so the
+        // last evaluation serves when it was made at this state with these laws.
+        let mut e0 = if self.last_fresh {
+            self.last
+        } else {
+            self.rhs(&s, &held).1
+        };
         if self.core.refresh(
             self.tick,
             self.options.contact_interval,
@@ -641,6 +660,7 @@ impl RigPlant {
             self.faults.wheel_lift += 1;
         }
         self.last = e;
+        self.last_fresh = true;
         let truth = self.measure(&e);
         self.last_measurements = self.sensors.read(&truth);
         self.last_measurements
