@@ -203,14 +203,25 @@ pub fn solve(
 /// p0; `a`, `b` the Hertz semi-axes.
 pub fn patch(sol: &HertzSolution, normal_force: f64) -> Patch {
     let mut patch = Patch::empty();
+    patch_into(sol, normal_force, STRIPS, &mut patch);
+    patch
+}
+
+/// [`patch`] with `strips` strips (1..=[`STRIPS`], clamped) written into `out` in place (no
+/// patch-sized temporaries); strips from `strips` on are left empty. With [`STRIPS`] strips the
+/// same bits as [`patch`].
+pub fn patch_into(sol: &HertzSolution, normal_force: f64, strips: usize, out: &mut Patch) {
     let (a, b) = (sol.a, sol.b);
     if !(a > 0.0 && b > 0.0) {
-        return patch;
+        *out = Patch::empty();
+        return;
     }
-    patch.n_strips = STRIPS;
-    patch.dy = 2.0 * b / STRIPS as f64;
+    let n = strips.clamp(1, STRIPS);
+    let patch = out;
+    patch.n_strips = n;
+    patch.dy = 2.0 * b / n as f64;
     let mut sum = 0.0;
-    for i in 0..STRIPS {
+    for i in 0..n {
         let y = -b + (i as f64 + 0.5) * patch.dy;
         let h = a * (1.0 - (y / b) * (y / b)).max(0.0).sqrt();
         patch.y[i] = y;
@@ -226,10 +237,16 @@ pub fn patch(sol: &HertzSolution, normal_force: f64) -> Patch {
         }
     }
     let scale = if sum > 0.0 { normal_force / sum } else { 0.0 };
-    for row in patch.p.iter_mut() {
+    for row in patch.p[..n].iter_mut() {
         for p in row.iter_mut() {
             *p *= scale;
         }
+    }
+    for i in n..STRIPS {
+        patch.y[i] = 0.0;
+        patch.x_lead[i] = 0.0;
+        patch.x_trail[i] = 0.0;
+        patch.p[i] = [0.0; ELEMENTS];
     }
     patch.normal_force = normal_force;
     patch.area = PI * a * b;
@@ -238,5 +255,22 @@ pub fn patch(sol: &HertzSolution, normal_force: f64) -> Patch {
     patch.a = a;
     patch.b = b;
     patch.penetration = sol.penetration;
-    patch
+}
+
+/// [`solve`] with `strips` strips, written into `out` in place.
+pub fn solve_into(
+    sections: &LocalSections,
+    normal_force: f64,
+    material: &Material,
+    strips: usize,
+    out: &mut Patch,
+) -> Result<(), ContactError> {
+    if check_inputs(sections, normal_force, material)? {
+        *out = Patch::empty();
+        return Ok(());
+    }
+    let (a_curv, b_curv) = curvatures(sections);
+    let sol = solve_curvatures(a_curv, b_curv, normal_force, material)?;
+    patch_into(&sol, normal_force, strips, out);
+    Ok(())
 }

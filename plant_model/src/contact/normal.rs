@@ -106,7 +106,7 @@ pub fn solve_normal(
             if check_inputs(sections, normal_force, material)? {
                 return Ok(0);
             }
-            out[0] = hertz::solve(sections, normal_force, material)?;
+            hertz::solve_into(sections, normal_force, material, STRIPS, &mut out[0])?;
             Ok(1)
         }
         NormalModel::Kp => kp::solve(sections, normal_force, material, out),
@@ -114,7 +114,9 @@ pub fn solve_normal(
     }
 }
 
-/// How finely the KP family (KP, EKP) discretises a patch. Hertz always uses [`STRIPS`].
+/// How finely a patch is discretised (strips across it; each strip has [`ELEMENTS`] elements).
+/// For Hertz only the patch handed to FASTSIM changes (area, p_max and the semi-axes are
+/// analytic).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Discretisation {
     /// [`STRIPS`] x [`ELEMENTS`] (50 x 50) per patch, as the thesis: the default, and what
@@ -126,6 +128,8 @@ pub enum Discretisation {
     /// S1002/UIC60 cases is stated in this module's test
     /// `realtime_discretisation_error_against_50x50`: on those profiles it is of the size of the
     /// 50 x 50 EKP's own change from 50 to 45 strips (area ~4 %, p_max ~40 %, |F| ~3 % of mu N).
+    /// The Hertzian ellipse's FASTSIM forces on 25 strips: test
+    /// `realtime_hertz_patch_error_against_50_strips`.
     RealTime,
 }
 
@@ -153,7 +157,13 @@ pub fn solve_normal_with(
 ) -> Result<usize, ContactError> {
     let strips = discretisation.strips();
     match model {
-        NormalModel::Hertz => solve_normal(model, sections, normal_force, material, out),
+        NormalModel::Hertz => {
+            if check_inputs(sections, normal_force, material)? {
+                return Ok(0);
+            }
+            hertz::solve_into(sections, normal_force, material, strips, &mut out[0])?;
+            Ok(1)
+        }
         NormalModel::Kp => kp::solve_with_epsilon_strips(
             sections,
             normal_force,
@@ -1119,6 +1129,111 @@ mod tests {
         assert!(e[0] < 0.08, "area {}", e[0]);
         assert!(e[1] < 0.85, "p_max {}", e[1]);
         assert!(e[2] < 0.07, "|F| / (mu N) {}", e[2]);
+    }
+
+    /// FASTSIM on the Hertzian ellipse of the real-time discretisation ([`REALTIME_STRIPS`]
+    /// strips) against the 50 strips of [`Discretisation::Full`], on the cases of
+    /// `realtime_discretisation_error_against_50x50` (S1002 / UIC60 1:40, rail and 1 m rollers,
+    /// dy -1..5 mm, yaw 0 / 25 mrad, 40 / 80 / 120 kN, both wheels) and three creepage sets
+    /// (small: xi 1e-4, spin 0.01 1/m, nearly linear; the benchmark's 1e-3 / 0.05 1/m; large:
+    /// 5e-3, saturating), mu 0.5. Area, p_max, semi-axes and penetration are analytic, so the
+    /// same; FASTSIM's F_x, F_y and M_z differ by the lateral mesh. Measured (168 cases x 3):
+    /// |dF| 0.024 % of mu N, |dM_z| 0.022 % of mu N sqrt(a b); bounds 0.1 % each.
+    #[test]
+    fn realtime_hertz_patch_error_against_50_strips() {
+        use crate::fastsim::{FastsimParams, fastsim};
+        use crate::geometry::{ContactGeometry, Roll, Side};
+        use crate::kinematics::Creepage;
+        use crate::profile::{LoadOptions, Profile, ProfileSetup, standard};
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let w =
+            Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
+        let r =
+            Profile::load(&root.join(standard::UIC60_FILE), LoadOptions::default()).expect("rail");
+        let g = ContactGeometry::new(&w, &r, &ProfileSetup::default()).expect("geometry");
+        let params = FastsimParams {
+            young: Material::STEEL.youngs_modulus,
+            poisson: Material::STEEL.poisson_ratio,
+            mu: 0.5,
+            speed: 20.0,
+        };
+        let creeps = [(1e-4, 0.01), (1e-3, 0.05), (5e-3, 0.2)].map(|(xi, spin)| Creepage {
+            xi_x: xi,
+            xi_y: xi,
+            xi_z: spin,
+        });
+        let mut full: [Patch; MAX_PATCHES] = core::array::from_fn(|_| Patch::empty());
+        let mut rt: [Patch; MAX_PATCHES] = core::array::from_fn(|_| Patch::empty());
+        let (mut err_f, mut err_m) = (0.0f64, 0.0f64);
+        let mut cases = 0;
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for dy_mm in [-1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0] {
+                for psi in [0.0, 0.025] {
+                    let c = g
+                        .solve(dy_mm * 1e-3, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.sections_at(
+                            side,
+                            c.wheel(side).primary(),
+                            None,
+                            c.y,
+                            c.roll,
+                            c.height,
+                            c.psi,
+                            surface,
+                        );
+                        for n in [40e3, 80e3, 120e3] {
+                            let m = &Material::STEEL;
+                            let kf = solve_normal_with(
+                                NormalModel::Hertz,
+                                &s,
+                                n,
+                                m,
+                                Discretisation::Full,
+                                &mut full,
+                            )
+                            .expect("Hertz");
+                            let kr = solve_normal_with(
+                                NormalModel::Hertz,
+                                &s,
+                                n,
+                                m,
+                                Discretisation::RealTime,
+                                &mut rt,
+                            )
+                            .expect("Hertz");
+                            assert_eq!((kf, kr), (1, 1));
+                            let (pf, pr) = (&full[0], &rt[0]);
+                            assert_eq!(pf.n_strips, STRIPS);
+                            assert_eq!(pr.n_strips, REALTIME_STRIPS);
+                            assert_eq!(
+                                (pf.area, pf.p_max, pf.a, pf.b, pf.penetration),
+                                (pr.area, pr.p_max, pr.a, pr.b, pr.penetration)
+                            );
+                            assert!((pr.normal_force / n - 1.0).abs() < 1e-12);
+                            let c = (pf.a * pf.b).sqrt();
+                            for creep in &creeps {
+                                let tf = fastsim(pf, creep, &params, None).expect("fastsim");
+                                let tr = fastsim(pr, creep, &params, None).expect("fastsim");
+                                let f = (tf.fx - tr.fx).hypot(tf.fy - tr.fy) / (params.mu * n);
+                                let dm = (tf.mz - tr.mz).abs() / (params.mu * n * c);
+                                err_f = err_f.max(f);
+                                err_m = err_m.max(dm);
+                                cases += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{cases} Hertz cases, {REALTIME_STRIPS} against {STRIPS} strips: |dF|/(mu N) \
+             {err_f:.2e}, |dMz|/(mu N c) {err_m:.2e}"
+        );
+        assert!(cases >= 500, "{cases}");
+        assert!(err_f < 1e-3, "|dF| / (mu N) {err_f}");
+        assert!(err_m < 1e-3, "|dMz| / (mu N c) {err_m}");
     }
 
     #[test]
