@@ -31,9 +31,10 @@
 //! Outputs ([`TrackOutput`]): the six contact forces in the track frame, the angle of attack
 //! (wheelset yaw from the track tangent), the lateral displacement, the normal loads.
 //!
-//! Integrator: RK4 as on the rig; no actuators, so the substeps follow the creep damping
-//! (`THETA_CREEP`) and the suspension modes (`THETA_OSC`; the fastest, the wheelset yaw on
-//! 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free in `step`.
+//! Integrator: RK4 as on the rig (the same criteria, justified there); no actuators, so the
+//! substeps follow the creep damping (`THETA_CREEP`) and the suspension modes (`THETA_OSC`; the
+//! fastest, the wheelset yaw on 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free
+//! in `step`.
 
 use crate::contact::normal::Discretisation;
 use crate::contact::{NormalModel, Surface};

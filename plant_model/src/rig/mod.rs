@@ -36,18 +36,28 @@
 //! law's per-newton forces and the contact core's patch frozen over the step (module doc of
 //! [`mechanics`]). `n = max(n_osc, n_creep)`:
 //!
-//! * oscillatory modes, `|lambda| h <= 0.5` ([`THETA_OSC`]): the stiffest is the oil column of a
-//!   vertical actuator with its moving mass (half the half-bogie, 1000 kg) pressing on its
+//! * oscillatory modes, `|lambda| h <= 0.65` ([`THETA_OSC`]): the stiffest is the oil column of
+//!   a vertical actuator with its moving mass (half the half-bogie, 1000 kg) pressing on its
 //!   end-stop: `sqrt((k_h + 2 k_z + k_stop) / m)` with `k_h = 2 beta A^2 / V0 = 7.70e7 N/m`,
-//!   `k_stop = 10 k_h`: 920 rad/s (the valve is 628 rad/s, the lateral actuator 745 rad/s, the
-//!   primary suspension's fastest mode, wheelset yaw on 2 b^2 k_x, 158 rad/s) -> 2 substeps per
-//!   1 ms. RK4 at |z| = 0.5 on the imaginary axis loses 2.6e-4 of amplitude per radian
-//!   (|R| = 1 - z^6/144), far inside its stability limit 2.83;
+//!   `k_stop = 10 k_h`: 920 rad/s undamped, 1235 rad/s as the fastest root with the end-stop's
+//!   damping ([`Hydraulic::stiffest_rate`]; the valve is 628 rad/s, the lateral actuator
+//!   745 rad/s, the primary suspension's fastest mode, wheelset yaw on 2 b^2 k_x, 158 rad/s)
+//!   -> 2 substeps per 1 ms (|z| = 0.62). RK4 at |z| = 0.65 on the imaginary axis loses
+//!   8e-4 of amplitude per radian (|R| = 1 - z^6/144) and runs 1.5e-3 fast in phase (z^4/120),
+//!   far inside its stability limit 2.83; that mode exists only while an end-stop is hit;
 //! * creep damping (real, fast decaying modes; RK4 is stable to |z| = 2.79 on the negative
-//!   axis), `|lambda| h <= 1` ([`THETA_CREEP`]): `lambda = sum_i f_i / V (1/m + l^2/I_z + r0^2/I_y
-//!   + s0^2/J)` with f_i = G c^2 max(C11, C22) of the current patch. For the shipped rig at
-//!   110 kN per wheel (f of order 1e7 N, estimated, not measured here): of order 1e5 / V 1/s,
-//!   i.e. a few substeps at 30 m/s, and many at low speed (capped at [`MAX_SUBSTEPS`]; below 0.5 m/s there is no creep).
+//!   axis, and decays monotonically there: R(z) > 0 on the real axis), `|lambda| h <= 2`
+//!   ([`THETA_CREEP`]): `lambda = sum_i f_i / V (1/m + l^2/I_z + r0^2/I_y + s0^2/J)` with
+//!   f_i = G c^2 max(C11, C22) of the current patch. Measured on the shipped rig (test
+//!   `substeps_keep_every_mode_inside_rk4_stability`: eigenvalues of the plant's Jacobian at
+//!   80 / 90 kN, 30 / 10 / 3 / 1.2 m/s, Hertz and EKP): this estimate is 2.0-2.1x the fastest
+//!   real decay rate (2877 against 1383 1/s at 30 m/s, 72029 against 39521 1/s at 1.2 m/s), so
+//!   the modes themselves see |z| <= 1.0; every decaying mode is inside RK4's stability region
+//!   with the chosen h and with 1.3 h. Substeps: 2 at 30 m/s, 5 at 10 m/s, 15 at 3 m/s, 37-38 at
+//!   1.2 m/s (capped at [`MAX_SUBSTEPS`]; below 0.5 m/s there is no creep). Against the twice
+//!   finer criteria used before (0.5 and 1: 3 substeps at 30 m/s, 9 at 10 m/s) the contact
+//!   forces differ by at most 20 N (0.05 % of mu N), the wheelset by 33 nm and 46 nrad over
+//!   0.3 s from an offset start (test `substeps_agree_with_the_finer_criteria`).
 //! * The contact constraint itself adds no stiff mode: the wheelset's height and roll are
 //!   algebraic (table), the normal loads come from the balance, not from a contact spring.
 //!
@@ -72,9 +82,9 @@ use rig_config::rig::RollerCoupling;
 use thiserror::Error;
 
 /// Largest |lambda h| of an oscillatory mode per substep.
-pub const THETA_OSC: f64 = 0.5;
+pub const THETA_OSC: f64 = 0.65;
 /// Largest |lambda h| of the creep-damping modes per substep.
-pub const THETA_CREEP: f64 = 1.0;
+pub const THETA_CREEP: f64 = 2.0;
 /// Most substeps per step.
 pub const MAX_SUBSTEPS: u32 = 256;
 
@@ -247,6 +257,8 @@ pub struct RigPlant {
     s0: f64,
     z_mid: f64,
     osc_rate: f64,
+    /// Substep criteria ([`THETA_OSC`], [`THETA_CREEP`]; other values only in tests).
+    theta: (f64, f64),
     options: RigOptions,
     sensors: Sensors,
     state: [f64; NS],
@@ -347,6 +359,7 @@ impl RigPlant {
             s0,
             z_mid,
             osc_rate,
+            theta: (THETA_OSC, THETA_CREEP),
             options,
             sensors: Sensors::new(&options.sensors, options.seed),
             state: [0.0; NS],
@@ -637,10 +650,10 @@ impl RigPlant {
             e0 = self.rhs(&s, &held).1;
         }
         self.mech.n_prev = [e0.wheels[0].n, e0.wheels[1].n];
-        let n = substeps_for(dt, self.osc_rate, THETA_OSC).max(substeps_for(
+        let n = substeps_for(dt, self.osc_rate, self.theta.0).max(substeps_for(
             dt,
             self.mech.creep_rate(&e0, self.j_roller),
-            THETA_CREEP,
+            self.theta.1,
         ));
         let h = dt / f64::from(n);
         let mut x = s;
@@ -700,6 +713,208 @@ impl RigPlant {
                 longitudinal_left: l.force[0],
                 longitudinal_right: r.force[0],
             },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// RK4's amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24.
+    fn rk4_gain(re: f64, im: f64) -> f64 {
+        let z = nalgebra::Complex::new(re, im);
+        let r = nalgebra::Complex::new(1.0, 0.0)
+            + z
+            + z * z / 2.0
+            + z * z * z / 6.0
+            + z * z * z * z / 24.0;
+        r.norm()
+    }
+
+    /// The substeps against the stiffest modes, measured: the Jacobian of the whole plant's
+    /// right-hand side (26 states, the creep laws frozen as inside a step) by central
+    /// differences on the shipped rig (80 / 90 kN, wheelset 2 mm / 2 mrad off, bogie free) at
+    /// 30, 10, 3 and 1.2 m/s; its eigenvalues scaled by the substep h the plant chooses there
+    /// must all lie inside RK4's stability region, with the step 1.3x longer still stable
+    /// (margin for states away from these); and the creep-rate estimate must bound the fastest
+    /// real decay rate it stands for.
+    #[test]
+    fn substeps_keep_every_mode_inside_rk4_stability() {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
+        for model in [NormalModel::Hertz, NormalModel::Ekp] {
+            let mut p = RigPlant::with_options(
+                &rig,
+                RigOptions {
+                    normal_model: Some(model),
+                    grid: TableGrid {
+                        y_min: -0.008,
+                        y_max: 0.008,
+                        ny: 33,
+                        psi_min: -0.04,
+                        psi_max: 0.04,
+                        npsi: 9,
+                    },
+                    ..RigOptions::default()
+                },
+            )
+            .expect("plant");
+            for v in [30.0, 10.0, 3.0, 1.2] {
+                p.preload(80.0e3, 90.0e3);
+                p.set_speed(v);
+                p.set_wheelset(2.0e-3, 2.0e-3);
+                let cmd = Commands::default();
+                for _ in 0..20 {
+                    p.step(&cmd, 1e-3);
+                }
+                let held = Held {
+                    currents: [0.0; 3],
+                    yaw: 0.0,
+                    main: 0.0,
+                    diff: 0.0,
+                };
+                // The step's own preparation: laws at the start, n_prev from its evaluation.
+                let s = p.state;
+                let e0 = p.rhs(&s, &held).1;
+                p.mech.n_prev = [e0.wheels[0].n, e0.wheels[1].n];
+                let creep = p.mech.creep_rate(&e0, p.j_roller);
+                let n = substeps_for(1e-3, p.osc_rate, p.theta.0)
+                    .max(substeps_for(1e-3, creep, p.theta.1));
+                let h = 1e-3 / f64::from(n);
+                let mut jac = nalgebra::DMatrix::<f64>::zeros(NS, NS);
+                for k in 0..NS {
+                    let eps = 1e-7 * (s[k].abs() + 1e-3);
+                    let (mut xp, mut xm) = (s, s);
+                    xp[k] += eps;
+                    xm[k] -= eps;
+                    let (fp, fm) = (p.rhs(&xp, &held).0, p.rhs(&xm, &held).0);
+                    for i in 0..NS {
+                        jac[(i, k)] = (fp[i] - fm[i]) / (2.0 * eps);
+                    }
+                }
+                let eig = jac.complex_eigenvalues();
+                let (mut worst, mut worst_margin, mut fastest_real) = (0.0f64, 0.0f64, 0.0f64);
+                let mut growing = 0;
+                for l in eig.iter() {
+                    if l.re > 0.0 {
+                        // physically growing (the de-crowning yaw, hunting): not a stability
+                        // question of the integrator
+                        growing += 1;
+                        continue;
+                    }
+                    worst = worst.max(rk4_gain(l.re * h, l.im * h));
+                    worst_margin = worst_margin.max(rk4_gain(1.3 * l.re * h, 1.3 * l.im * h));
+                    if l.im.abs() < 0.1 * l.re.abs() {
+                        fastest_real = fastest_real.max(-l.re);
+                    }
+                }
+                let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
+                eprintln!(
+                    "{model:?} {v} m/s: {n} substeps (osc {:.0}, creep estimate {creep:.0} 1/s); \
+                     spectral radius {rho:.0} 1/s, fastest real decay {fastest_real:.0} 1/s; \
+                     decaying modes max |R(lambda h)| {worst:.4}, at 1.3 h {worst_margin:.4}; \
+                     {growing} growing",
+                    p.osc_rate
+                );
+                assert!(worst <= 1.0 + 1e-9, "{model:?} {v} m/s: |R| = {worst}");
+                assert!(
+                    worst_margin <= 1.0 + 1e-9,
+                    "{model:?} {v} m/s: 1.3 h: {worst_margin}"
+                );
+                assert!(
+                    fastest_real <= creep.max(p.osc_rate),
+                    "{model:?} {v} m/s: decay {fastest_real} above the estimate {creep}"
+                );
+            }
+        }
+    }
+
+    /// The substep criteria against the earlier, finer ones (THETA_OSC 0.5, THETA_CREEP 1:
+    /// 3 substeps per 1 ms at 30 m/s where these take 2; 9 against 5 at 10 m/s): the same
+    /// 0.3 s from the offset start (80 / 90 kN, wheelset 2 mm / 2 mrad off, lateral and yaw
+    /// commands, contact core every 10 steps), Hertz and EKP at 30 and 10 m/s. Compared every
+    /// step: the six contact forces, wheelset lateral displacement and yaw, actuator forces.
+    /// Measured: 20 N (EKP, 30 m/s), 33 nm, 46 nrad, 2.3 N. Bounds: 0.2 % of mu N (85 N),
+    /// 0.15 um, 0.2 urad, 1e-4 of 85 kN (8.5 N).
+    #[test]
+    fn substeps_agree_with_the_finer_criteria() {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
+        let grid = TableGrid {
+            y_min: -0.008,
+            y_max: 0.008,
+            ny: 33,
+            psi_min: -0.04,
+            psi_max: 0.04,
+            npsi: 9,
+        };
+        for model in [NormalModel::Hertz, NormalModel::Ekp] {
+            let base = RigPlant::with_options(
+                &rig,
+                RigOptions {
+                    normal_model: Some(model),
+                    grid,
+                    ..RigOptions::default()
+                },
+            )
+            .expect("plant");
+            for v in [30.0, 10.0] {
+                let mut a = base.clone();
+                a.preload(80.0e3, 90.0e3);
+                a.set_speed(v);
+                a.set_wheelset(2.0e-3, 2.0e-3);
+                let mut b = a.clone();
+                b.theta = (0.5, 1.0);
+                let cmd = Commands {
+                    vertical_left_current: 0.0,
+                    vertical_right_current: 0.0,
+                    lateral_current: 1.0e-3,
+                    yaw_torque: 500.0,
+                    traction_torque: 0.0,
+                    differential_torque: 0.0,
+                };
+                let mut err = [0.0f64; 4];
+                for _ in 0..300 {
+                    let (ma, mb) = (a.step(&cmd, 1e-3), b.step(&cmd, 1e-3));
+                    let (ca, cb) = (ma.contact, mb.contact);
+                    for (x, y) in [
+                        (ca.vertical_left, cb.vertical_left),
+                        (ca.vertical_right, cb.vertical_right),
+                        (ca.lateral_left, cb.lateral_left),
+                        (ca.lateral_right, cb.lateral_right),
+                        (ca.longitudinal_left, cb.longitudinal_left),
+                        (ca.longitudinal_right, cb.longitudinal_right),
+                    ] {
+                        err[0] = err[0].max((x - y).abs());
+                    }
+                    err[1] = err[1].max((ma.wheelset_lateral - mb.wheelset_lateral).abs());
+                    err[2] = err[2].max((ma.wheelset_yaw - mb.wheelset_yaw).abs());
+                    for (x, y) in [
+                        (ma.vertical_left_force, mb.vertical_left_force),
+                        (ma.vertical_right_force, mb.vertical_right_force),
+                        (ma.lateral_force, mb.lateral_force),
+                    ] {
+                        err[3] = err[3].max((x - y).abs());
+                    }
+                }
+                eprintln!(
+                    "{model:?} {v} m/s: contact forces {:.1} N, lateral {:.2e} m, yaw {:.2e} rad, \
+                     actuator forces {:.1} N",
+                    err[0], err[1], err[2], err[3]
+                );
+                let mu_n = 0.5 * 85.0e3;
+                assert!(
+                    err[0] < 2e-3 * mu_n,
+                    "{model:?} {v}: contact forces {}",
+                    err[0]
+                );
+                assert!(err[1] < 0.15e-6, "{model:?} {v}: lateral {}", err[1]);
+                assert!(err[2] < 0.2e-6, "{model:?} {v}: yaw {}", err[2]);
+                assert!(
+                    err[3] < 1e-4 * 85.0e3,
+                    "{model:?} {v}: actuators {}",
+                    err[3]
+                );
+            }
         }
     }
 }
