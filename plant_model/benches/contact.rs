@@ -3,8 +3,9 @@
 //! FASTSIM on the resulting patch, and the contact of both wheels as the real-time plant
 //! evaluates it every tick (table lookup -> sections -> normal problem -> creepages -> FASTSIM).
 //!
-//! Per tick, three variants of both wheels: `both_wheels/*` is the real-time path (sections from
-//! the precomputed `SectionsTable`, EKP/KP in the real-time discretisation of 25 strips);
+//! Per tick, three variants of both wheels: `both_wheels/*` is the real-time path, what the
+//! plants' contact core runs (sections from the precomputed `SectionsTable`, the real-time
+//! discretisation of 25 strips: EKP/KP patches, and the Hertzian ellipse handed to FASTSIM);
 //! `both_wheels_table_50x50/*` the same sections with the default 50 x 50 patch; and
 //! `both_wheels_sections_at/*` the earlier path (`sections_at` on the table's scalars, 50 x 50).
 //!

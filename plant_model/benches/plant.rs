@@ -2,7 +2,9 @@
 //! (contact core every `contact_interval` steps as shipped, 10), and a 10 s batch run (10 000
 //! steps of 1 ms) whose median gives the real-time factor 10 s / t. The wheelset rolls at 30 m/s
 //! with 80 / 90 kN on the vertical actuators, 2 mm off centre and 2 mrad yawed, under constant
-//! valve currents and drive torques. Medians are kept in `BENCHMARKS.md` ("Plant").
+//! valve currents and drive torques; the default options (geometry and sections tables on the
+//! default grid, real-time discretisation). Medians are kept in `BENCHMARKS.md` ("Plant"). The
+//! example `plant_run` runs the same case once, for callgrind.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rig_plant::contact::NormalModel;

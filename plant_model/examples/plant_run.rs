@@ -10,7 +10,7 @@
 //!
 //! Arguments: model (`hertz`, `kp`, `ekp`), seconds (default 10), then any of the flags `coarse`
 //! (the benchmarks' coarse table grid: the step's cost does not depend on the grid, the build
-//! is faster), `full` (50 x 50 patches).
+//! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact evaluation).
 
 use rig_plant::contact::NormalModel;
 use rig_plant::contact::normal::Discretisation;
@@ -52,6 +52,7 @@ fn main() {
             } else {
                 Discretisation::RealTime
             },
+            exact_sections: flag("exact"),
             ..RigOptions::default()
         },
     )
@@ -64,10 +65,27 @@ fn main() {
     let steps = (seconds * 1000.0).round() as usize;
     let t = Instant::now();
     let mut m = p.step(&cmd, 1e-3);
-    for _ in 1..steps {
+    // amplitudes over the second half: wheelset lateral, yaw, left lateral and vertical force
+    let mut amp = [0.0f64; 4];
+    for k in 1..steps {
         m = p.step(&cmd, 1e-3);
+        if 2 * k >= steps {
+            let c = &m.contact;
+            for (a, v) in amp.iter_mut().zip([
+                m.wheelset_lateral,
+                m.wheelset_yaw,
+                c.lateral_left,
+                c.vertical_left,
+            ]) {
+                *a = a.max(v.abs());
+            }
+        }
     }
     let wall = t.elapsed().as_secs_f64();
+    println!(
+        "second half: max |y| {:.4e} m, |psi| {:.4e} rad, |Fy_l| {:.1} N, Fz_l {:.1} N",
+        amp[0], amp[1], amp[2], amp[3]
+    );
     let sum: f64 = p.state().iter().sum();
     println!(
         "{model:?}: {steps} steps in {wall:.3} s, real-time factor {:.1}, y {:.6e} psi {:.6e} Fy_l {:.3} faults {:?} checksum {sum:.12e}",

@@ -74,6 +74,8 @@ pub struct TrackOptions {
     pub normal_model: Option<NormalModel>,
     /// Patch discretisation of KP/EKP in the contact core (as [`crate::rig::RigOptions`]).
     pub discretisation: Discretisation,
+    /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
+    pub exact_sections: bool,
 }
 
 impl TrackOptions {
@@ -96,6 +98,7 @@ impl TrackOptions {
             grid: TableGrid::default(),
             normal_model: None,
             discretisation: Discretisation::RealTime,
+            exact_sections: false,
         }
     }
 }
@@ -186,6 +189,7 @@ impl TrackPlant {
         let geometry = crate::setup::contact_geometry(rig)?;
         let mut core = ContactCore::new(&geometry, &table, material, model, mu);
         core.discretisation = options.discretisation;
+        core.exact_sections = options.exact_sections;
         let mech = Mechanics::new(p, table, mu, &material);
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)
             .max(2.0 * p.kx / p.m_w)

@@ -93,7 +93,7 @@ use crate::contact::normal::{Discretisation, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    ContactGeometry, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
+    ContactGeometry, ContactPoint, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
@@ -696,6 +696,12 @@ pub struct ContactCore {
     pub discretisation: Discretisation,
     /// The primary point's sections at the table's nodes, shared by the clones of a plant.
     pub sections_table: Arc<SectionsTable>,
+    /// Compute each evaluation's sections with [`ContactGeometry::sections_at`] on the table's
+    /// interpolated scalars (70-100 us per wheel, closer to the exact geometry off the nodes)
+    /// instead of blending them from `sections_table`; needs `geometry`.
+    pub exact_sections: bool,
+    /// The geometry the tables were built with (for `exact_sections`).
+    pub geometry: Option<Arc<ContactGeometry>>,
     pub sections: Box<LocalSections>,
     pub patches: Box<[Patch; MAX_PATCHES]>,
 }
@@ -711,12 +717,14 @@ impl ContactCore {
         model: NormalModel,
         mu: f64,
     ) -> Self {
-        Self::with_sections(
+        let mut core = Self::with_sections(
             Arc::new(SectionsTable::build(geometry, table)),
             material,
             model,
             mu,
-        )
+        );
+        core.geometry = Some(Arc::new(geometry.clone()));
+        core
     }
 
     /// The core on an already built sections table (of the plant's geometry table).
@@ -744,6 +752,8 @@ impl ContactCore {
             mu,
             discretisation: Discretisation::RealTime,
             sections_table,
+            exact_sections: false,
+            geometry: None,
             sections,
             patches: Box::new(std::array::from_fn(|_| Patch::empty())),
         }
@@ -807,9 +817,41 @@ impl ContactCore {
         if n <= 0.0 {
             return Ok(());
         }
-        // The table's lateral coordinate is -y (towards the right rail).
-        self.sections_table
-            .lookup_into(side, -y, psi, &mut self.sections);
+        match (&self.geometry, self.exact_sections) {
+            (Some(geometry), true) => {
+                let ws = match side {
+                    Side::Left => &e.entry.left,
+                    Side::Right => &e.entry.right,
+                };
+                let point = ContactPoint {
+                    wheel_lateral: ws.wheel_lateral,
+                    rail_lateral: ws.rail_lateral,
+                    x: ws.x,
+                    l: mech.p.b_tape + ws.wheel_lateral,
+                    rolling_radius: ws.rolling_radius,
+                    roller_radius: ws.roller_radius,
+                    contact_angle: ws.contact_angle,
+                    contact_angle_track: ws.contact_angle_track,
+                    beta: ws.beta,
+                    theta: 0.0,
+                    gap: 0.0,
+                };
+                *self.sections = geometry.sections_at(
+                    side,
+                    &point,
+                    None,
+                    -y,
+                    e.entry.roll,
+                    e.entry.height,
+                    psi,
+                    mech.table.surface(),
+                );
+            }
+            // The table's lateral coordinate is -y (towards the right rail).
+            _ => self
+                .sections_table
+                .lookup_into(side, -y, psi, &mut self.sections),
+        }
         let k = solve_normal_with(
             self.model,
             &self.sections,

@@ -130,6 +130,12 @@ pub struct RigOptions {
     /// [`Discretisation::RealTime`], 25 strips; its error against 50 x 50 is stated in
     /// `contact::normal`'s test `realtime_discretisation_error_against_50x50`).
     pub discretisation: Discretisation,
+    /// The contact core's sections by `ContactGeometry::sections_at` at every evaluation (the
+    /// earlier path: 70-100 us per wheel, closer to the exact geometry between the table's
+    /// nodes) instead of the precomputed sections table (default, 0.3 us; its interpolation
+    /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
+    /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
+    pub exact_sections: bool,
     /// Sensor models and the noise seed.
     pub sensors: SensorModels,
     pub seed: u64,
@@ -144,6 +150,7 @@ impl Default for RigOptions {
             grid: TableGrid::default(),
             normal_model: None,
             discretisation: Discretisation::RealTime,
+            exact_sections: false,
             sensors: SensorModels::exact(),
             seed: 0,
         }
@@ -332,6 +339,7 @@ impl RigPlant {
         let geometry = crate::setup::contact_geometry(rig)?;
         let mut core = ContactCore::new(&geometry, &table, material, model, mu);
         core.discretisation = options.discretisation;
+        core.exact_sections = options.exact_sections;
         let mut mech = Mechanics::new(p, table, mu, &material);
         mech.decrowning = options.decrowning;
         let a = &c.actuators;
@@ -914,6 +922,49 @@ mod tests {
                     "{model:?} {v}: actuators {}",
                     err[3]
                 );
+            }
+        }
+    }
+
+    /// `exact_sections` (sections by `sections_at` at every evaluation) and the sections table
+    /// agree where the table is exact, at its nodes: the same creep laws from the first contact
+    /// evaluation, Hertz and EKP, wheelset on a node (2 mm, 0 and -10 mrad) at 30 m/s; and they
+    /// differ off the nodes (the table blends).
+    #[test]
+    fn exact_sections_match_the_table_at_its_nodes() {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
+        let grid = TableGrid {
+            y_min: -0.008,
+            y_max: 0.008,
+            ny: 33,
+            psi_min: -0.04,
+            psi_max: 0.04,
+            npsi: 9,
+        };
+        for model in [NormalModel::Hertz, NormalModel::Ekp] {
+            let options = RigOptions {
+                normal_model: Some(model),
+                grid,
+                ..RigOptions::default()
+            };
+            let table = RigPlant::with_options(&rig, options).expect("plant");
+            let mut exact = table.clone();
+            exact.core.exact_sections = true;
+            for (psi, node) in [(0.0, true), (-0.01, true), (0.0123, false)] {
+                let (mut a, mut b) = (table.clone(), exact.clone());
+                for p in [&mut a, &mut b] {
+                    p.preload(80.0e3, 90.0e3);
+                    p.set_speed(30.0);
+                    p.set_wheelset(2.0e-3, psi);
+                    p.step(&Commands::default(), 1e-3);
+                }
+                let (la, lb) = (a.mech.laws, b.mech.laws);
+                assert!(la[0].n_ref > 0.0 && la[1].n_ref > 0.0, "the core ran");
+                if node {
+                    assert_eq!(la, lb, "{model:?} at the node (2 mm, {psi})");
+                } else {
+                    assert_ne!(la, lb, "{model:?} off the nodes");
+                }
             }
         }
     }
