@@ -10,7 +10,9 @@
 //!
 //! Arguments: model (`hertz`, `kp`, `ekp`), seconds (default 10), then any of the flags `coarse`
 //! (the benchmarks' coarse table grid: the step's cost does not depend on the grid, the build
-//! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact evaluation).
+//! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact
+//! evaluation). It also prints the largest wheelset lateral displacement, yaw and left-wheel
+//! forces over the second half of the run.
 
 use rig_plant::contact::NormalModel;
 use rig_plant::contact::normal::Discretisation;

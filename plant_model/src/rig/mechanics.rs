@@ -692,7 +692,7 @@ pub struct ContactCore {
     pub material: Material,
     pub model: NormalModel,
     pub mu: f64,
-    /// Patch discretisation of KP/EKP ([`Discretisation::RealTime`] in the plants).
+    /// Patch discretisation ([`Discretisation::RealTime`] in the plants by default).
     pub discretisation: Discretisation,
     /// The primary point's sections at the table's nodes, shared by the clones of a plant.
     pub sections_table: Arc<SectionsTable>,
@@ -708,7 +708,7 @@ pub struct ContactCore {
 
 impl ContactCore {
     /// The core on the sections of `table`'s nodes (built here, `geometry` must be the one the
-    /// table was built with: about 0.1 ms per node; 20.9 MB for the default grid on rollers,
+    /// table was built with: about 0.2 ms per node; 20.9 MB for the default grid on rollers,
     /// 15.7 MB on rail).
     pub fn new(
         geometry: &ContactGeometry,

@@ -39,11 +39,13 @@
 //! * oscillatory modes, `|lambda| h <= 0.65` ([`THETA_OSC`]): the stiffest is the oil column of
 //!   a vertical actuator with its moving mass (half the half-bogie, 1000 kg) pressing on its
 //!   end-stop: `sqrt((k_h + 2 k_z + k_stop) / m)` with `k_h = 2 beta A^2 / V0 = 7.70e7 N/m`,
-//!   `k_stop = 10 k_h`: 920 rad/s undamped, 1235 rad/s as the fastest root with the end-stop's
-//!   damping ([`Hydraulic::stiffest_rate`]; the valve is 628 rad/s, the lateral actuator
-//!   745 rad/s, the primary suspension's fastest mode, wheelset yaw on 2 b^2 k_x, 158 rad/s)
+//!   `k_stop = 10 k_h`: 920 rad/s undamped; with the end-stop's damping the plant's fastest root
+//!   is 1235 rad/s (`osc_rate`, [`Hydraulic::stiffest_rate`] over the three actuators, as the
+//!   test `substeps_keep_every_mode_inside_rk4_stability` prints; the valve is 628 rad/s, the
+//!   lateral actuator 745 rad/s, the primary suspension's fastest mode, wheelset yaw on
+//!   2 b^2 k_x, 158 rad/s)
 //!   -> 2 substeps per 1 ms (|z| = 0.62). RK4 at |z| = 0.65 on the imaginary axis loses
-//!   8e-4 of amplitude per radian (|R| = 1 - z^6/144) and runs 1.5e-3 fast in phase (z^4/120),
+//!   8e-4 of amplitude per radian (|R| = 1 - z^6/144) and lags 1.5e-3 in phase (z^4/120),
 //!   far inside its stability limit 2.83; that mode exists only while an end-stop is hit;
 //! * creep damping (real, fast decaying modes; RK4 is stable to |z| = 2.79 on the negative
 //!   axis, and decays monotonically there: R(z) > 0 on the real axis), `|lambda| h <= 2`
