@@ -31,10 +31,12 @@
 //! Outputs ([`TrackOutput`]): the six contact forces in the track frame, the angle of attack
 //! (wheelset yaw from the track tangent), the lateral displacement, the normal loads.
 //!
-//! Integrator: RK4 as on the rig; no actuators, so the substeps follow the creep damping
-//! (`THETA_CREEP`) and the suspension modes (`THETA_OSC`; the fastest, the wheelset yaw on
-//! 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free in `step`.
+//! Integrator: RK4 as on the rig (the same criteria, justified there); no actuators, so the
+//! substeps follow the creep damping (`THETA_CREEP`) and the suspension modes (`THETA_OSC`; the
+//! fastest, the wheelset yaw on 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free
+//! in `step`.
 
+use crate::contact::normal::Discretisation;
 use crate::contact::{NormalModel, Surface};
 use crate::geometry::{GeometryTable, TableGrid};
 use crate::plant::ContactForces;
@@ -70,6 +72,10 @@ pub struct TrackOptions {
     pub grid: TableGrid,
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
+    /// Patch discretisation of KP/EKP in the contact core (as [`crate::rig::RigOptions`]).
+    pub discretisation: Discretisation,
+    /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
+    pub exact_sections: bool,
 }
 
 impl TrackOptions {
@@ -91,6 +97,8 @@ impl TrackOptions {
             contact_interval: 10,
             grid: TableGrid::default(),
             normal_model: None,
+            discretisation: Discretisation::RealTime,
+            exact_sections: false,
         }
     }
 }
@@ -179,8 +187,10 @@ impl TrackPlant {
             .normal_model
             .unwrap_or_else(|| crate::setup::normal_model(rig));
         let geometry = crate::setup::contact_geometry(rig)?;
+        let mut core = ContactCore::new(&geometry, &table, material, model, mu);
+        core.discretisation = options.discretisation;
+        core.exact_sections = options.exact_sections;
         let mech = Mechanics::new(p, table, mu, &material);
-        let core = ContactCore::new(geometry, material, model, mu);
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)
             .max(2.0 * p.kx / p.m_w)
             .max(2.0 * p.ky / p.m_w)
