@@ -300,10 +300,11 @@ fn a_right_hand_curve_mirrors_the_left_hand_one() {
 
 /// Known gap of the plant (issue 4): its geometry table holds one contact point per wheel, so
 /// near the flange root the point jumps between tread (contact angle ~0.3 rad) and flange
-/// (~0.8 rad) and the wheelset chatters against the outer rail with a period of a few tens of
-/// milliseconds instead of running in steady two-point contact: in 9 of the 15 cases the
-/// instantaneous lateral balance swings by 5-450 kN, and in case 10 the inner wheel lifts.
-/// Steady curving would keep it within 2 % of the wheel load (the remaining cases do, to 1 N).
+/// (~0.8 rad) and a wheelset that runs there chatters against the outer rail with a period of a
+/// few tens of milliseconds instead of running in steady two-point contact: in about half of
+/// the cases (which ones shifts with small changes of the contact core, the mark of a sliding
+/// motion along the jump) the instantaneous lateral balance swings by 1-450 kN, and a wheel may
+/// lift. Steady curving keeps it within 2 % of the wheel load (the other cases do, to 1 N).
 #[test]
 #[ignore = "known gap: single-point contact chatters at the flange root (issue 4)"]
 fn flange_contact_is_steady_in_every_full_curve() {
