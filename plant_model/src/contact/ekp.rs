@@ -23,10 +23,11 @@ pub const EPSILON: f64 = 0.5;
 /// Compression coefficient alpha of (3.14) and (3.17).
 pub const ALPHA: f64 = 0.01;
 
-/// The yawed sections of one solve.
-struct Yawed {
+/// The yawed sections of one solve (also the undeformed separation of the exact half-space
+/// reference, [`super::halfspace`]).
+pub(crate) struct Yawed {
     /// Lateral sections (3.7): `f(y) = z_w(y) + z_r(y cos psi) + h_yz(y)`, plus the radii.
-    sec: Sections,
+    pub(crate) sec: Sections,
     /// Rail/roller profile z_r(y0) at zero yaw.
     z_rail: Curve,
     sin: f64,
@@ -46,7 +47,7 @@ fn arc_height(r: f64, x0: f64) -> (f64, f64) {
 }
 
 impl Yawed {
-    fn new(s: &LocalSections) -> Self {
+    pub(crate) fn new(s: &LocalSections) -> Self {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
         let r_roller = Curve::new(&s.y0, s.r_roller);
@@ -87,7 +88,7 @@ impl Yawed {
     /// Rail/roller part of the rolling section of the strip at y, at x: `z_r(y0) + h(x0)`,
     /// with (3.5), (3.8) and the roller's rotation (3.9) in closed form, and its x-derivative.
     #[inline]
-    fn rail_rolling(&self, x: f64, y: f64) -> (f64, f64) {
+    pub(crate) fn rail_rolling(&self, x: f64, y: f64) -> (f64, f64) {
         let y0 = x * self.sin + y * self.cos;
         let x0 = x * self.cos - y * self.sin;
         let (zr, dzr) = self.z_rail.eval(y0);

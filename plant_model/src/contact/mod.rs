@@ -13,6 +13,7 @@
 pub mod case;
 mod case_input;
 pub mod ekp;
+pub mod halfspace;
 pub mod hertz;
 pub mod kp;
 pub mod normal;

@@ -1,0 +1,579 @@
+//! The exact half-space normal solution (`contact::halfspace`): its Hertz limit and grid
+//! convergence, force equilibrium and complementarity, the FFT convolution against direct
+//! summation, and the comparison of Hertz, KP and EKP with it on Table 3.2-type S1002/UIC60 1:40
+//! cases (issue 3, point 8: CONTACT's role, played here by the exact solution on the same
+//! undeformed separation).
+
+use rig_plant::contact::case::SHARED_PLANE_ANGLE;
+use rig_plant::contact::halfspace::{
+    ExactOptions, ExactSolution, Grid, rectangle_integral, solve_on_grid, solve_sections,
+};
+use rig_plant::contact::{
+    LocalSections, MAX_PATCHES, Material, NormalModel, Patch, SECTION_SAMPLES, Surface,
+    solve_normal,
+};
+use rig_plant::geometry::{Roll, Side};
+use std::f64::consts::PI;
+use std::sync::OnceLock;
+
+const STEEL: Material = Material::STEEL;
+
+// ---------------------------------------------------------------------------------------------
+// Analytic Hertz (Johnson, Contact Mechanics, section 4.2), independent of `contact::hertz`
+// ---------------------------------------------------------------------------------------------
+
+/// Hertz for `h = A x^2 + B y^2`: semi-axes (a along x, b along y), p0 and approach delta.
+/// With e^2 = m = 1 - (minor/major)^2: `B/A = ((major/minor)^2 E(m) - K(m)) / (K(m) - E(m))`
+/// (larger curvature across the minor axis), `major^3 = 3 N (K - E) / (2 pi E* m c_small)`,
+/// `p0 = 3 N / (2 pi a b)`, `delta = p0 minor K(m) / E*`.
+fn hertz(a_curv: f64, b_curv: f64, n: f64) -> (f64, f64, f64, f64) {
+    let e_star = STEEL.contact_modulus();
+    let (c_small, c_large) = (a_curv.min(b_curv), a_curv.max(b_curv));
+    let rho = c_large / c_small;
+    let (k, kk, ee, m);
+    if (rho - 1.0).abs() < 1e-12 {
+        // circle: (K - E)/m -> pi/4
+        let a = (3.0 * n * (PI / 4.0) / (2.0 * PI * e_star * c_small)).cbrt();
+        let p0 = 3.0 * n / (2.0 * PI * a * a);
+        return (a, a, p0, p0 * a * (PI / 2.0) / e_star);
+    }
+    let ratio = |k: f64| {
+        let m = 1.0 - k * k;
+        let (kk, ee) = ellip::ellipke(m).expect("ellipke");
+        ((ee / (k * k)) - kk) / (kk - ee)
+    };
+    // ratio(k) falls from +inf (k -> 0) to 1 (k -> 1)
+    let (mut lo, mut hi) = (1e-4_f64, 1.0 - 1e-12);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if ratio(mid) > rho {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    k = 0.5 * (lo + hi);
+    m = 1.0 - k * k;
+    (kk, ee) = ellip::ellipke(m).expect("ellipke");
+    let major = (3.0 * n * (kk - ee) / (2.0 * PI * e_star * m * c_small)).cbrt();
+    let minor = k * major;
+    let p0 = 3.0 * n / (2.0 * PI * major * minor);
+    let delta = p0 * minor * kk / e_star;
+    if a_curv <= b_curv {
+        (major, minor, p0, delta)
+    } else {
+        (minor, major, p0, delta)
+    }
+}
+
+/// The exact solution for `h = A x^2 + B y^2` on an `n x n` grid over +-1.3 a, +-1.3 b, with an
+/// element centred at the origin (n even: element n/2).
+fn quadratic_exact(a_curv: f64, b_curv: f64, force: f64, n: usize) -> ExactSolution {
+    let (a, b, _, _) = hertz(a_curv, b_curv, force);
+    let (dx, dy) = (2.6 * a / n as f64, 2.6 * b / n as f64);
+    let half = (n / 2) as f64 + 0.5;
+    let grid = Grid::covering(
+        -half * dx,
+        (n as f64 - half) * dx,
+        -half * dy,
+        (n as f64 - half) * dy,
+        n,
+        n,
+    );
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            let (x, y) = grid.centre(i, j);
+            h[i * n + j] = a_curv * x * x + b_curv * y * y;
+        }
+    }
+    let opts = ExactOptions {
+        nx: n,
+        ny: n,
+        ..ExactOptions::default()
+    };
+    solve_on_grid(grid, h, force, &STEEL, &opts).expect("converges")
+}
+
+/// Relative errors (area, p_max, approach) against analytic Hertz.
+fn hertz_errors(a_curv: f64, b_curv: f64, force: f64, n: usize) -> [f64; 3] {
+    let (a, b, p0, delta) = hertz(a_curv, b_curv, force);
+    let s = quadratic_exact(a_curv, b_curv, force, n);
+    [
+        s.area / (PI * a * b) - 1.0,
+        s.p_max / p0 - 1.0,
+        s.penetration / delta - 1.0,
+    ]
+}
+
+/// Wheel-rail-like curvatures: A = 1/(2 0.46 m) along x; B = A (1:1) or 4 A (1:4).
+const A_CURV: f64 = 1.0 / (2.0 * 0.46);
+
+#[test]
+fn rectangle_integral_has_the_square_centre_value_and_the_point_load_far_field() {
+    // centre of a square of side s: 4 s ln(1 + sqrt 2)
+    let s = 1.0e-3;
+    let c = rectangle_integral(0.5 * s, 0.5 * s, 0.0, 0.0);
+    assert!((c / (4.0 * s * (1.0 + 2f64.sqrt()).ln()) - 1.0).abs() < 1e-14);
+    // far away: area / distance, with the quadrupole correction O((s/d)^2)
+    for (x, y) in [(0.05, 0.0), (-0.03, 0.04), (0.0, -0.1)] {
+        let d: f64 = f64::hypot(x, y);
+        let far = rectangle_integral(0.5 * s, 0.25 * s, x, y) / (0.5 * s * s / d);
+        assert!((far - 1.0).abs() < 2.0 * (s / d).powi(2), "{x} {y}: {far}");
+    }
+    // symmetric in x and y, and a rectangle of 2 x 1 equals two squares side by side
+    let r = rectangle_integral(s, 0.5 * s, 0.3e-3, -0.7e-3);
+    let two = rectangle_integral(0.5 * s, 0.5 * s, 0.3e-3 + 0.5 * s, -0.7e-3)
+        + rectangle_integral(0.5 * s, 0.5 * s, 0.3e-3 - 0.5 * s, -0.7e-3);
+    assert!((r / two - 1.0).abs() < 1e-12, "{r} {two}");
+    assert_eq!(
+        rectangle_integral(s, 0.5 * s, 0.3e-3, -0.7e-3),
+        rectangle_integral(s, 0.5 * s, -0.3e-3, 0.7e-3)
+    );
+}
+
+/// Hertz limit: circular (1:1) and elliptic (curvatures 1:4) at 80 kN. Errors at 128 x 128
+/// elements over +-1.3 semi-axes (about 98 elements across each axis): area within 1 %, p_max
+/// within 1 %, approach within 0.5 %; from 32 to 128 elements the errors shrink, the p_max
+/// and approach errors at least as h (first order; the element-average pressure and the
+/// collocation are second order where p is smooth, the edge is not).
+#[test]
+fn hertz_limit_and_grid_convergence() {
+    for ratio in [1.0, 4.0] {
+        let e: Vec<[f64; 3]> = [32, 64, 128]
+            .iter()
+            .map(|&n| hertz_errors(A_CURV, ratio * A_CURV, 80.0e3, n))
+            .collect();
+        eprintln!("ratio 1:{ratio}: errors (area, p_max, delta) at 32/64/128: {e:?}");
+        let fine = e[2];
+        assert!(fine[0].abs() < 0.01, "area {fine:?}");
+        assert!(fine[1].abs() < 0.01, "p_max {fine:?}");
+        assert!(fine[2].abs() < 0.005, "approach {fine:?}");
+        for q in 0..3 {
+            assert!(
+                e[2][q].abs() < e[0][q].abs(),
+                "quantity {q} does not converge: {e:?}"
+            );
+        }
+        for q in 1..3 {
+            let order = (e[0][q].abs() / e[2][q].abs()).log2() / 2.0;
+            assert!(order > 1.0, "quantity {q}: order {order}, {e:?}");
+        }
+    }
+}
+
+/// Two lobes 8 mm apart, the second 5 um higher: FFT displacements equal direct summation,
+/// equilibrium, complementarity (p >= 0; g = 0 where p > 0, g >= 0 elsewhere), two patches.
+#[test]
+fn equilibrium_complementarity_and_fft_against_direct_summation() {
+    let n = 40;
+    let grid = Grid::covering(-6e-3, 6e-3, -5e-3, 13e-3, n, n);
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            let (x, y) = grid.centre(i, j);
+            let a = y * y / 0.6;
+            let b = (y - 8e-3) * (y - 8e-3) / 0.6 + 5e-6;
+            h[i * n + j] = x * x / 0.92 + a.min(b);
+        }
+    }
+    let opts = ExactOptions {
+        nx: n,
+        ny: n,
+        ..ExactOptions::default()
+    };
+    let force = 60.0e3;
+    let s = solve_on_grid(grid, h, force, &STEEL, &opts).expect("converges");
+    // direct summation with the same coefficients
+    let e_star = STEEL.contact_modulus();
+    let mut worst: f64 = 0.0;
+    let u_scale = s.penetration;
+    for i in 0..n {
+        for j in 0..n {
+            let mut u = 0.0;
+            for k in 0..n {
+                for l in 0..n {
+                    let p = s.pressure[k * n + l];
+                    if p > 0.0 {
+                        u += p * rectangle_integral(
+                            0.5 * grid.dx,
+                            0.5 * grid.dy,
+                            (i as f64 - k as f64) * grid.dx,
+                            (j as f64 - l as f64) * grid.dy,
+                        );
+                    }
+                }
+            }
+            u /= PI * e_star;
+            worst = worst.max((u - s.displacement[i * n + j]).abs() / u_scale);
+        }
+    }
+    assert!(worst < 1e-10, "FFT against direct: {worst:e}");
+    let da = grid.element_area();
+    let total: f64 = s.pressure.iter().sum::<f64>() * da;
+    assert!((total / force - 1.0).abs() < 1e-9, "force {total}");
+    assert!((s.normal_force / force - 1.0).abs() < 1e-9);
+    let tol = 1e-6 * s.penetration;
+    for k in 0..n * n {
+        let g = s.gap(k);
+        assert!(s.pressure[k] >= 0.0);
+        if s.pressure[k] > 0.0 {
+            assert!(g.abs() < tol, "gap {g:e} under pressure at {k}");
+        } else {
+            assert!(g > -tol, "interpenetration {g:e} at {k}");
+        }
+    }
+    assert_eq!(s.n_patches(), 2, "{:?}", s.patches);
+    let shares: f64 = s.patches.iter().map(|p| p.normal_force).sum();
+    assert!((shares / force - 1.0).abs() < 1e-9);
+    // the lower lobe carries more
+    assert!(s.patches[0].centre.1.abs() < 1e-3 && s.patches[1].centre.1 > 6e-3);
+}
+
+/// Sections of constant lateral radii, as the normal-problem unit tests build them.
+fn quadratic_sections(r_lat: f64, psi: f64) -> LocalSections {
+    let mut s = LocalSections {
+        y0: [0.0; SECTION_SAMPLES],
+        z_wheel: [0.0; SECTION_SAMPLES],
+        z_rail: [0.0; SECTION_SAMPLES],
+        r_wheel: [0.46; SECTION_SAMPLES],
+        r_roller: [f64::INFINITY; SECTION_SAMPLES],
+        psi,
+        contact_angle: 0.0,
+        surface: Surface::Rail,
+    };
+    for k in 0..SECTION_SAMPLES {
+        let y = (k as f64 - 80.0) * 0.5e-3;
+        s.y0[k] = y;
+        s.z_wheel[k] = y * y / (4.0 * r_lat);
+        s.z_rail[k] = y * y / (4.0 * r_lat);
+    }
+    s
+}
+
+/// Through the sections and the KP/EKP separation (rolling circle of 0.46 m, lateral radius
+/// 0.115 m: curvatures 1:4), the automatic grid gives Hertz within 1.5 %.
+#[test]
+fn sections_path_reaches_hertz() {
+    let s = quadratic_sections(0.115, 0.0);
+    let sol = solve_sections(&s, 80.0e3, &STEEL, &ExactOptions::default())
+        .expect("solves")
+        .expect("contact");
+    let (a, b, p0, delta) = hertz(A_CURV, 1.0 / (2.0 * 0.115), 80.0e3);
+    let e = [
+        sol.area / (PI * a * b) - 1.0,
+        sol.p_max / p0 - 1.0,
+        sol.penetration / delta - 1.0,
+    ];
+    eprintln!("sections path, 1:4: errors {e:?}");
+    assert!(e.iter().all(|v| v.abs() < 0.015), "{e:?}");
+    assert_eq!(sol.n_patches(), 1);
+    assert!(sol.centre.0.abs() < 0.02 * a && sol.centre.1.abs() < 0.02 * b);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Table 3.2-type cases on the shipped S1002 / UIC60 1:40 rig
+// ---------------------------------------------------------------------------------------------
+
+fn geometry() -> &'static rig_plant::geometry::ContactGeometry {
+    static G: OnceLock<rig_plant::geometry::ContactGeometry> = OnceLock::new();
+    G.get_or_init(|| {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+        rig_plant::setup::contact_geometry(&rig).expect("geometry")
+    })
+}
+
+/// How the sections of a case were taken (as `ContactContext::evaluate` takes them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Window {
+    /// One geometric point: its window.
+    Single,
+    /// Two points within `SHARED_PLANE_ANGLE`: one window around the primary point holding both.
+    Merged,
+    /// Two points at different contact angles, where `evaluate` gives each its window and splits
+    /// the force: here one window around the primary point holding both (what `evaluate` falls
+    /// back to when an interpenetration runs out of its window), so that every model and the
+    /// exact solution see one separation and one force.
+    Split,
+}
+
+/// The right wheel's sections at dy (m), yaw (rad), roll 0.
+fn case_sections(dy: f64, yaw: f64, surface: Surface) -> (LocalSections, Window) {
+    let g = geometry();
+    let c = g
+        .solve(dy, yaw, Roll::Prescribed(0.0), surface)
+        .expect("geometry solves");
+    let wc = c.wheel(Side::Right);
+    if wc.n_points == 1 {
+        return (g.local_sections(&c, Side::Right, 0), Window::Single);
+    }
+    let shared =
+        (wc.points[0].contact_angle - wc.points[1].contact_angle).abs() < SHARED_PLANE_ANGLE;
+    let s = g.sections_at(
+        Side::Right,
+        &wc.points[0],
+        None,
+        c.y,
+        c.roll,
+        c.height,
+        c.psi,
+        c.surface,
+    );
+    (
+        s,
+        if shared {
+            Window::Merged
+        } else {
+            Window::Split
+        },
+    )
+}
+
+/// (area m^2, p_max Pa, patches) of a model on the sections.
+fn model(m: NormalModel, s: &LocalSections, force: f64) -> (f64, f64, usize) {
+    let mut out: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
+    let k = solve_normal(m, s, force, &STEEL, &mut out).expect("model solves");
+    let area = out[..k].iter().map(|p| p.area).sum();
+    let pm = out[..k].iter().map(|p| p.p_max).fold(0.0, f64::max);
+    (area, pm, k)
+}
+
+/// Coefficient of determination of `model` against `exact` taken as the regression line
+/// (thesis section 3.4.3): `R^2 = 1 - sum (model - exact)^2 / sum (exact - mean exact)^2`.
+fn r_squared(exact: &[f64], model: &[f64]) -> f64 {
+    let mean = exact.iter().sum::<f64>() / exact.len() as f64;
+    let ss_tot: f64 = exact.iter().map(|e| (e - mean).powi(2)).sum();
+    let ss_res: f64 = exact.iter().zip(model).map(|(e, m)| (m - e).powi(2)).sum();
+    1.0 - ss_res / ss_tot
+}
+
+struct Row {
+    label: String,
+    dy_mm: f64,
+    window: Window,
+    exact: (f64, f64, usize),
+    models: [(f64, f64, usize); 3],
+}
+
+const MODELS: [NormalModel; 3] = [NormalModel::Hertz, NormalModel::Kp, NormalModel::Ekp];
+
+fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row> {
+    cases
+        .iter()
+        .map(|&(force, dy_mm, yaw_mrad, surface)| {
+            let (s, window) = case_sections(dy_mm * 1e-3, yaw_mrad * 1e-3, surface);
+            let e = solve_sections(&s, force, &STEEL, opts)
+                .unwrap_or_else(|e| panic!("{force} {dy_mm} {yaw_mrad}: {e}"))
+                .expect("contact");
+            let label = format!(
+                "{:>4} kN dy {:>2} mm yaw {:>2} mrad {} {:?} it {}",
+                force / 1e3,
+                dy_mm,
+                yaw_mrad,
+                match surface {
+                    Surface::Rail => "rail  ",
+                    Surface::Roller { .. } => "roller",
+                },
+                window,
+                e.iterations
+            );
+            Row {
+                label,
+                dy_mm,
+                window,
+                exact: (e.area, e.p_max, e.n_patches()),
+                models: MODELS.map(|m| model(m, &s, force)),
+            }
+        })
+        .collect()
+}
+
+/// R^2 of area and p_max per model (Hertz, KP, EKP), printing the table and worst cases.
+fn report(rows: &[Row]) -> [[f64; 2]; 3] {
+    let ex_a: Vec<f64> = rows.iter().map(|r| r.exact.0).collect();
+    let ex_p: Vec<f64> = rows.iter().map(|r| r.exact.1).collect();
+    eprintln!(
+        "{:<52} {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3}",
+        "case", "exact mm2", "MPa", "n", "Hertz", "MPa", "n", "KP", "MPa", "n", "EKP", "MPa", "n"
+    );
+    for r in rows {
+        let mut line = format!(
+            "{:<52} {:>9.1} {:>8.0} {:>3}",
+            r.label,
+            r.exact.0 * 1e6,
+            r.exact.1 * 1e-6,
+            r.exact.2
+        );
+        for m in &r.models {
+            line += &format!(" | {:>9.1} {:>8.0} {:>3}", m.0 * 1e6, m.1 * 1e-6, m.2);
+        }
+        eprintln!("{line}");
+    }
+    let mut out = [[0.0; 2]; 3];
+    for (k, name) in ["Hertz", "KP", "EKP"].iter().enumerate() {
+        let a: Vec<f64> = rows.iter().map(|r| r.models[k].0).collect();
+        let p: Vec<f64> = rows.iter().map(|r| r.models[k].1).collect();
+        out[k] = [r_squared(&ex_a, &a), r_squared(&ex_p, &p)];
+        let worst = |sel: &dyn Fn(&Row) -> (f64, f64)| {
+            rows.iter()
+                .map(|r| {
+                    let (m, e) = sel(r);
+                    (m / e - 1.0, r.label.clone())
+                })
+                .max_by(|x, y| x.0.abs().total_cmp(&y.0.abs()))
+                .expect("rows")
+        };
+        let wa = worst(&|r: &Row| (r.models[k].0, r.exact.0));
+        let wp = worst(&|r: &Row| (r.models[k].1, r.exact.1));
+        eprintln!(
+            "{name:>5}: R2 area {:.3}, p_max {:.3}; worst area {:+.1} % ({}), worst p_max {:+.1} % ({})",
+            out[k][0],
+            out[k][1],
+            100.0 * wa.0,
+            wa.1,
+            100.0 * wp.0,
+            wp.1
+        );
+    }
+    for (what, keep) in [
+        (
+            "Table 3.2's own dy (-1, 0, 1, 5 mm)",
+            &(|r: &Row| [-1.0, 0.0, 1.0, 5.0].contains(&r.dy_mm)) as &dyn Fn(&Row) -> bool,
+        ),
+        (
+            "one contact angle (no Split window)",
+            &(|r: &Row| r.window != Window::Split),
+        ),
+    ] {
+        let sub: Vec<&Row> = rows.iter().filter(|r| keep(r)).collect();
+        let ea: Vec<f64> = sub.iter().map(|r| r.exact.0).collect();
+        let ep: Vec<f64> = sub.iter().map(|r| r.exact.1).collect();
+        let mut line = format!("  {what}, {} cases:", sub.len());
+        for (k, name) in ["Hertz", "KP", "EKP"].iter().enumerate() {
+            let a: Vec<f64> = sub.iter().map(|r| r.models[k].0).collect();
+            let p: Vec<f64> = sub.iter().map(|r| r.models[k].1).collect();
+            line += &format!(
+                " {name} {:.3}/{:.3}",
+                r_squared(&ea, &a),
+                r_squared(&ep, &p)
+            );
+        }
+        eprintln!("{line}");
+    }
+    out
+}
+
+fn table_3_2_set(surface: Surface) -> Vec<(f64, f64, f64, Surface)> {
+    let mut v = Vec::new();
+    for force in [40.0e3, 80.0e3, 120.0e3] {
+        for dy in [-1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0] {
+            for yaw in [0.0, 25.0, 50.0] {
+                v.push((force, dy, yaw, surface));
+            }
+        }
+    }
+    v
+}
+
+const ROLLER: Surface = Surface::Roller { radius: 1.0 };
+
+/// Grid convergence of the exact solver on a non-Hertzian S1002/UIC60 case: 80 kN, dy 5 mm,
+/// yaw 0, rail, where one window holds the tread and the flange-root point (two patches). From
+/// 64 x 64 to 128 x 128 elements over the potential zone, area and p_max change by less than
+/// 2 % and the approach by less than 0.1 % (at 192 and 256 the changes from 128 are below
+/// 0.5 % and 0.1 %: see the report of the full comparison).
+#[test]
+fn exact_solver_converges_on_an_s1002_case() {
+    let (s, window) = case_sections(5.0e-3, 0.0, Surface::Rail);
+    assert_eq!(window, Window::Split);
+    let at = |n: usize| {
+        let o = ExactOptions {
+            nx: n,
+            ny: n,
+            ..ExactOptions::default()
+        };
+        solve_sections(&s, 80.0e3, &STEEL, &o)
+            .expect("solves")
+            .expect("contact")
+    };
+    let (c, f) = (at(64), at(128));
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    eprintln!(
+        "64 -> 128: area {:.2} -> {:.2} mm2, p_max {:.0} -> {:.0} MPa, delta {:.3} -> {:.3} um",
+        c.area * 1e6,
+        f.area * 1e6,
+        c.p_max * 1e-6,
+        f.p_max * 1e-6,
+        c.penetration * 1e6,
+        f.penetration * 1e6
+    );
+    assert!(rel(c.area, f.area) < 0.02);
+    assert!(rel(c.p_max, f.p_max) < 0.02);
+    assert!(rel(c.penetration, f.penetration) < 1e-3);
+    assert!((f.normal_force / 80.0e3 - 1.0).abs() < 1e-9);
+    // the contact lies inside the grid: no loaded element on its border
+    let g = f.grid;
+    for i in 0..g.nx {
+        for j in 0..g.ny {
+            if i == 0 || j == 0 || i + 1 == g.nx || j + 1 == g.ny {
+                assert_eq!(
+                    f.pressure[i * g.ny + j],
+                    0.0,
+                    "loaded border element {i} {j}"
+                );
+            }
+        }
+    }
+}
+
+/// The rail half of the set at 64 x 64 elements (the grid that the convergence test bounds
+/// within 2 %): KP and EKP, which follow the varying curvature of S1002/UIC60 through the
+/// interpenetration, give the area far better than Hertz at O; the EKP's pressure correction
+/// (3.12)-(3.13) gives p_max better than the KP's one-parameter pressure (3.11). What is
+/// asserted is what the full set at 128 x 128 shows on rail and roller alike with margins far
+/// above the grid error; EKP against KP on area is not asserted: their R^2 differ by less than
+/// the grid changes them (0.916 / 0.907 at 128, 0.909 / 0.911 at 64 on the rail).
+#[test]
+fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_than_kp() {
+    let opts = ExactOptions {
+        nx: 64,
+        ny: 64,
+        ..ExactOptions::default()
+    };
+    let rows = run_cases(&table_3_2_set(Surface::Rail), &opts);
+    let [hz, kp, ekp] = report(&rows);
+    assert!(kp[0] > hz[0] + 0.2, "area: KP {kp:?} Hertz {hz:?}");
+    assert!(ekp[0] > hz[0] + 0.2, "area: EKP {ekp:?} Hertz {hz:?}");
+    assert!(ekp[1] > kp[1] + 0.1, "p_max: EKP {ekp:?} KP {kp:?}");
+}
+
+/// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
+/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.916 / p_max 0.365 on
+/// the rail and 0.915 / 0.042 on the 1.0 m roller (KP 0.907 / 0.102 and 0.893 / -0.140; the
+/// thesis reports 0.96 / 0.91 against CONTACT). The p_max misses come from the EKP's pressure
+/// correction on the joined two-crest patches at dy 0 (up to +77 %) and the flange-root cases
+/// at dy 5 mm.
+#[test]
+#[ignore = "issue 3 point 8 target not met (see doc comment); minutes"]
+fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
+    let opts = ExactOptions::default();
+    for surface in [Surface::Rail, ROLLER] {
+        let rows = run_cases(&table_3_2_set(surface), &opts);
+        let [_, _, ekp] = report(&rows);
+        assert!(ekp[0] >= 0.98, "{surface:?}: EKP area R2 {}", ekp[0]);
+        assert!(ekp[1] >= 0.93, "{surface:?}: EKP p_max R2 {}", ekp[1]);
+    }
+}
+
+/// The full Table 3.2-type set (63 cases on the rail, 63 on the 1.0 m roller): prints the
+/// comparison. Minutes on 2 cores.
+#[test]
+#[ignore = "full comparison set, minutes: cargo test -p rig-plant --test halfspace --release -- --ignored --nocapture"]
+fn table_3_2_set_against_exact() {
+    let opts = ExactOptions::default();
+    for surface in [Surface::Rail, ROLLER] {
+        let rows = run_cases(&table_3_2_set(surface), &opts);
+        let r2 = report(&rows);
+        eprintln!("{surface:?}: {r2:?}");
+    }
+}
