@@ -133,10 +133,11 @@ fn rectangle_integral_has_the_square_centre_value_and_the_point_load_far_field()
 }
 
 /// Hertz limit: circular (1:1) and elliptic (curvatures 1:4) at 80 kN. Errors at 128 x 128
-/// elements over +-1.3 semi-axes (about 98 elements across each axis): area within 1 %, p_max
-/// within 1 %, approach within 0.5 %; from 32 to 128 elements the errors shrink, the p_max
-/// and approach errors at least as h (first order; the element-average pressure and the
-/// collocation are second order where p is smooth, the edge is not).
+/// elements over +-1.3 semi-axes (about 98 elements across each axis): area within 1 % (the
+/// element count along the edge: first order in the element size), p_max and approach within
+/// 0.1 %; from 32 to 128 elements every error shrinks, the p_max and approach errors faster
+/// than first order (measured: area +2.8 / +0.7 / +0.5 %, p_max 2e-4 / 8e-5 / 2e-5, approach
+/// -4e-4 / -7e-5 / -2e-5 at 32 / 64 / 128).
 #[test]
 fn hertz_limit_and_grid_convergence() {
     for ratio in [1.0, 4.0] {
@@ -147,8 +148,8 @@ fn hertz_limit_and_grid_convergence() {
         eprintln!("ratio 1:{ratio}: errors (area, p_max, delta) at 32/64/128: {e:?}");
         let fine = e[2];
         assert!(fine[0].abs() < 0.01, "area {fine:?}");
-        assert!(fine[1].abs() < 0.01, "p_max {fine:?}");
-        assert!(fine[2].abs() < 0.005, "approach {fine:?}");
+        assert!(fine[1].abs() < 1e-3, "p_max {fine:?}");
+        assert!(fine[2].abs() < 1e-3, "approach {fine:?}");
         for q in 0..3 {
             assert!(
                 e[2][q].abs() < e[0][q].abs(),
