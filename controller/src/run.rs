@@ -8,10 +8,10 @@ use crate::rt::{self, LoopReport, RtOptions, Tick, TickInfo};
 use crate::supervisor::{Severity, feedback};
 use rig_config::test_file::Mode;
 use rig_config::{Channel, LoadedRig, LoadedTest};
-use rig_io::backend::{Backend, BackendError};
+use rig_io::backend::{Backend, BackendError, BackendEvent};
 use rig_io::log::{
-    Attachment, ControllerState, Event as LogEvent, EventKind, LogProducer, LogReport, LogWriter,
-    Record, RunInfo, WriterOptions,
+    Attachment, ControllerState, Event as LogEvent, EventKind, EventText, LogProducer, LogReport,
+    LogWriter, Record, RunInfo, WriterOptions,
 };
 use rig_plant::plant::Measurements;
 use serde::Serialize;
@@ -75,6 +75,53 @@ pub struct Summary {
     pub stopped_by: rt::StopReason,
     pub tracking: BTreeMap<&'static str, Tracking>,
     pub wall_s: f64,
+    /// The CAN drives' counters at the end (runs on `--backend can`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub can: Option<CanSummary>,
+}
+
+/// The CAN protocol's counters of a run, for the summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct CanSummary {
+    pub cycles: u64,
+    pub frames_tx: u64,
+    pub frames_rx: u64,
+    /// Frames not sent: the transmit queue was full (ENOBUFS).
+    pub tx_dropped: u64,
+    pub tx_errors: u64,
+    pub rx_wrong_length: u64,
+    pub rx_unknown_id: u64,
+    pub rx_stale_counter: u64,
+    /// Feedback PDOs missing at their cycle's deadline, per drive.
+    pub feedback_missing: BTreeMap<&'static str, u64>,
+    pub error_frames: u64,
+    pub emergencies: u64,
+    pub saturated_commands: u64,
+    /// Protocol events that fell off its full ring before the run took them.
+    pub events_dropped: u64,
+}
+
+impl From<&rig_io::can::Stats> for CanSummary {
+    fn from(s: &rig_io::can::Stats) -> Self {
+        CanSummary {
+            cycles: s.cycles,
+            frames_tx: s.frames_tx,
+            frames_rx: s.frames_rx,
+            tx_dropped: s.tx_dropped,
+            tx_errors: s.tx_errors,
+            rx_wrong_length: s.rx_wrong_length,
+            rx_unknown_id: s.rx_unknown_id,
+            rx_stale_counter: s.rx_stale_counter,
+            feedback_missing: rig_config::rig::Drive::ALL
+                .iter()
+                .map(|d| (d.name(), s.feedback_missing[d.index()]))
+                .collect(),
+            error_frames: s.error_frames,
+            emergencies: s.emergencies,
+            saturated_commands: s.saturated_commands,
+            events_dropped: s.events_dropped,
+        }
+    }
 }
 
 impl Summary {
@@ -179,36 +226,6 @@ pub fn log_state(state: RunState, mode: Mode) -> ControllerState {
     }
 }
 
-/// A fixed buffer for event texts: formatting into it never allocates.
-struct TextBuf {
-    b: [u8; 64],
-    n: usize,
-}
-
-impl TextBuf {
-    fn new() -> Self {
-        TextBuf { b: [0; 64], n: 0 }
-    }
-    fn as_str(&self) -> &str {
-        std::str::from_utf8(&self.b[..self.n]).unwrap_or("")
-    }
-}
-
-impl std::fmt::Write for TextBuf {
-    fn write_str(&mut self, s: &str) -> std::fmt::Result {
-        for ch in s.chars() {
-            let mut tmp = [0u8; 4];
-            let e = ch.encode_utf8(&mut tmp).as_bytes();
-            if self.n + e.len() > self.b.len() {
-                return Ok(());
-            }
-            self.b[self.n..self.n + e.len()].copy_from_slice(e);
-            self.n += e.len();
-        }
-        Ok(())
-    }
-}
-
 fn cause_name(c: StopCause) -> &'static str {
     match c {
         StopCause::Operator => "operator",
@@ -221,7 +238,8 @@ fn cause_name(c: StopCause) -> &'static str {
 
 /// The log event for a controller event (no allocation).
 fn log_event(e: &Event, t: f64, k: u64, mode: Mode) -> LogEvent {
-    let mut text = TextBuf::new();
+    // Formatted in place: never allocates.
+    let mut text = EventText::EMPTY;
     let (kind, code, a, b) = match *e {
         Event::State { from, to } => {
             let _ = write!(text, "{} -> {}", from.name(), to.name());
@@ -281,7 +299,36 @@ fn log_event(e: &Event, t: f64, k: u64, mode: Mode) -> LogEvent {
             )
         }
     };
-    LogEvent::new(t, k, kind, code, a, b, text.as_str())
+    LogEvent {
+        time: t,
+        tick: k,
+        kind,
+        code,
+        a,
+        b,
+        text,
+    }
+}
+
+/// The log event for a backend event (no allocation).
+fn backend_log_event(e: &BackendEvent, t: f64, k: u64) -> LogEvent {
+    LogEvent {
+        time: t,
+        tick: k,
+        kind: EventKind::Backend,
+        code: e.code,
+        a: e.a,
+        b: e.b,
+        text: e.text,
+    }
+}
+
+/// Moves the backend's events into the log's event queue (bounded, lock-free: a full queue
+/// counts a drop).
+fn log_backend_events<B: Backend>(backend: &mut B, log: &LogProducer, t: f64, k: u64) {
+    while let Some(e) = backend.pop_event() {
+        log.push_event(backend_log_event(&e, t, k));
+    }
 }
 
 /// What the tick needs, all made before the loop starts.
@@ -341,6 +388,8 @@ impl<B: Backend> Tick for RunTick<'_, B> {
                 self.ctl.backend_fault(what, &mut out);
             }
         }
+        // What the backend noticed first: it comes before the controller's reaction.
+        log_backend_events(self.backend, self.log, info.t, info.k);
         let fb = feedback(&self.y);
         for (c, (r, y)) in out.references.iter().zip(fb).enumerate() {
             let e = (r - y).abs();
@@ -507,6 +556,9 @@ pub fn run<B: Backend + Send>(
         tick.alarms,
         tick.stop_cause,
     );
+    // The test's end at the backend (the drives stopped), logged at the tick after the last.
+    backend.end();
+    log_backend_events(backend, &producer, n as f64 * dt, n);
     if let Some(s) = socket {
         s.shutdown();
     }
@@ -553,6 +605,7 @@ pub fn run<B: Backend + Send>(
         stopped_by: report.stopped_by,
         tracking,
         wall_s: wall.elapsed().as_secs_f64(),
+        can: None,
     })
 }
 

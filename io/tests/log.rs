@@ -521,7 +521,7 @@ fn csv_export_has_a_header_with_units_and_one_row_per_record() {
         assert_eq!(header[1], "tick");
         let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
         let expected = if ch == LogChannel::Events {
-            6
+            events().len()
         } else {
             n as usize
         };

@@ -119,16 +119,22 @@ pub enum EventKind {
     EStop = 5,
     /// An operator command received.
     OperatorCommand = 6,
+    /// Something the backend noticed: on CAN an EMCY, a heartbeat or feedback lost or back,
+    /// an NMT command sent or a drive's NMT state, a bus error, frame counts (wrong length,
+    /// unknown id, stale counter, ENOBUFS). `code` is the backend's number of it
+    /// (`rig_io::can::Event::code`).
+    Backend = 7,
 }
 
 impl EventKind {
-    pub const ALL: [EventKind; 6] = [
+    pub const ALL: [EventKind; 7] = [
         EventKind::ModeChange,
         EventKind::Warning,
         EventKind::Alarm,
         EventKind::Stop,
         EventKind::EStop,
         EventKind::OperatorCommand,
+        EventKind::Backend,
     ];
 
     pub fn code(self) -> u8 {
@@ -147,6 +153,7 @@ impl EventKind {
             EventKind::Stop => "stop",
             EventKind::EStop => "e_stop",
             EventKind::OperatorCommand => "operator_command",
+            EventKind::Backend => "backend",
         }
     }
 
@@ -194,6 +201,21 @@ impl EventText {
 
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+}
+
+/// Appends, cutting at [`EVENT_TEXT_CAPACITY`] at a character boundary (never an error, never
+/// an allocation): `write!(text, ...)` formats an event's text in place.
+impl std::fmt::Write for EventText {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let at = usize::from(self.len);
+        let mut n = s.len().min(EVENT_TEXT_CAPACITY - at);
+        while !s.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.bytes[at..at + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n as u8;
+        Ok(())
     }
 }
 
@@ -268,6 +290,18 @@ mod tests {
         assert_eq!(EventText::new("alarm").as_str(), "alarm");
         assert!(EventText::new("").is_empty());
         assert_eq!(std::mem::size_of::<EventText>(), 64);
+    }
+
+    #[test]
+    fn formatting_appends_and_cuts_at_a_character_boundary() {
+        use std::fmt::Write;
+        let mut t = EventText::EMPTY;
+        let drive = "lateral";
+        write!(t, "{drive} drive: EMCY {:#06x}", 0xFF01).unwrap();
+        assert_eq!(t.as_str(), "lateral drive: EMCY 0xff01");
+        let mut t = EventText::new(&"a".repeat(61));
+        write!(t, "é€").unwrap();
+        assert_eq!(t.as_str(), format!("{}é", "a".repeat(61)));
     }
 
     #[test]

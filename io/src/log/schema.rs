@@ -359,7 +359,7 @@ static EVENTS: [Field; 7] = [
         name: "kind",
         unit: "",
         kind: FieldKind::Text,
-        doc: "mode_change, warning, alarm, stop, e_stop or operator_command",
+        doc: "mode_change, warning, alarm, stop, e_stop, operator_command or backend",
         access: Access::EvKind,
     },
     Field {
@@ -461,7 +461,9 @@ impl LogChannel {
             LogChannel::ContactForces => "Wheel-roller contact forces (dynamometric wheelset)",
             LogChannel::State => "Controller state",
             LogChannel::Timing => "Tick timing",
-            LogChannel::Events => "Mode changes, warnings, alarms, stops, operator commands",
+            LogChannel::Events => {
+                "Mode changes, warnings, alarms, stops, operator commands, backend events"
+            }
         }
     }
 

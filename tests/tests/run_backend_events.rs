@@ -1,0 +1,117 @@
+//! What a backend notices reaches the run's MCAP events channel: at the tick that took it,
+//! before the controller's reaction to it, and what happens at the test's end (the backend's
+//! `end`, e.g. the drives' NMT stop) after the last tick. A scripted backend stands in for the
+//! CAN drives (the vcan tests do it with the real ones).
+
+use rig_controller::run::{RunOptions, run};
+use rig_io::backend::{Backend, BackendError, BackendEvent};
+use rig_io::log::{EventKind, EventText};
+use rig_plant::plant::{Commands, Measurements};
+
+/// Answers every tick with fresh (zero) measurements; says something at tick `say_at`, fails
+/// at tick `fault_at`, and says goodbye in `end`.
+struct Scripted {
+    k: u64,
+    time: f64,
+    say_at: u64,
+    fault_at: u64,
+    queued: Vec<BackendEvent>,
+    ended: u32,
+}
+
+fn said(code: u16, a: f64, text: &str) -> BackendEvent {
+    BackendEvent {
+        code,
+        a,
+        b: -a,
+        text: EventText::new(text),
+    }
+}
+
+impl Backend for Scripted {
+    fn exchange(&mut self, _: &Commands, dt: f64) -> Result<Measurements, BackendError> {
+        let k = self.k;
+        self.k += 1;
+        self.time += dt;
+        if k == self.say_at {
+            self.queued.push(said(1, 3.0, "drive said one"));
+            self.queued.push(said(2, 4.0, "drive said two"));
+        }
+        if k == self.fault_at {
+            self.queued.push(said(4, 5.0, "drive heartbeat lost"));
+            return Err(BackendError::Fault("scripted fault"));
+        }
+        Ok(Measurements {
+            time: self.time,
+            ..Measurements::default()
+        })
+    }
+
+    fn pop_event(&mut self) -> Option<BackendEvent> {
+        (!self.queued.is_empty()).then(|| self.queued.remove(0))
+    }
+
+    fn end(&mut self) {
+        self.ended += 1;
+        self.queued
+            .push(said(13, 2.0, "NMT stop sent to all nodes"));
+    }
+}
+
+#[test]
+fn backend_events_are_logged_at_their_tick_before_the_stop_and_at_the_end() {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let test = rig_config::load_test(&rig_config::default_test_path()).expect("shipped test");
+    let dir = tempfile::tempdir().expect("tmp");
+    let log = dir.path().join("run.mcap");
+    let mut backend = Scripted {
+        k: 0,
+        time: 0.0,
+        say_at: 5,
+        fault_at: 20,
+        queued: Vec::new(),
+        ended: 0,
+    };
+    let opts = RunOptions {
+        batch: true,
+        duration_s: Some(2.0),
+        log: Some(log.clone()),
+        stdin_commands: false,
+        socket: None,
+        scripted: Vec::new(),
+    };
+    let summary = run(&rig, &test, &mut backend, "scripted", &opts).expect("run");
+    assert_eq!(backend.ended, 1, "end() once, after the loop");
+    assert_eq!(summary.stop_cause.as_deref(), Some("scripted fault"));
+    assert_eq!(summary.dropped_log_events, 0);
+    let file = rig_io::log::read(&log).expect("log reads back");
+    let ev = file.events();
+    let backend_ev: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Backend).collect();
+    let got: Vec<_> = backend_ev
+        .iter()
+        .map(|e| (e.tick, e.code, e.a, e.b, e.text.as_str()))
+        .collect();
+    assert_eq!(
+        got,
+        [
+            (5, 1, 3.0, -3.0, "drive said one"),
+            (5, 2, 4.0, -4.0, "drive said two"),
+            (20, 4, 5.0, -5.0, "drive heartbeat lost"),
+            (summary.ticks, 13, 2.0, -2.0, "NMT stop sent to all nodes"),
+        ]
+    );
+    // The backend's word comes before the controller's stop in the log.
+    let pos = |f: &dyn Fn(&rig_io::log::Event) -> bool| ev.iter().position(f).expect("logged");
+    let lost = pos(&|e| e.text.as_str() == "drive heartbeat lost");
+    let stop = pos(&|e| e.kind == EventKind::Stop && e.text.as_str().contains("scripted fault"));
+    assert!(lost < stop, "{lost} < {stop}");
+    assert_eq!(ev[stop].tick, 20);
+    // The end's event is the last one, after every record.
+    let last_record = file
+        .records()
+        .expect("records")
+        .last()
+        .expect("a record")
+        .tick;
+    assert_eq!(ev.last().map(|e| e.tick), Some(last_record + 1));
+}
