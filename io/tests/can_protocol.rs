@@ -6,7 +6,8 @@
 use rig_config::rig::{CanConfig, Drive, cob};
 use rig_io::backend::BackendError;
 use rig_io::can::codec::{self, Alarm, BusError, Frame, NmtState, err};
-use rig_io::can::protocol::{Event, Protocol, TxBuf};
+use rig_io::can::protocol::{COUNT_REPORT_NS, Count, Event, Protocol, TxBuf};
+use rig_io::can::transport::backend_event;
 use rig_plant::plant::{Commands, Measurements};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -595,6 +596,40 @@ fn a_drive_that_reboots_stops_the_run() {
 }
 
 #[test]
+fn a_stopped_heartbeat_from_before_the_start_is_no_fault_a_stop_after_it_is() {
+    let mut r = Run::new();
+    let stopped = codec::heartbeat_frame(2, NmtState::Stopped);
+    let operational = codec::heartbeat_frame(2, NmtState::Operational);
+    // Sent before the drive took the NMT start, received after it.
+    assert!(r.cycle_with(&Commands::default(), &[(0, stopped)]).is_ok());
+    assert!(
+        r.cycle_with(&Commands::default(), &[(0, operational)])
+            .is_ok()
+    );
+    assert_eq!(
+        r.cycle_with(&Commands::default(), &[(0, stopped)]),
+        Err(BackendError::Fault("drive left the operational state"))
+    );
+    let states: Vec<_> = r
+        .events()
+        .into_iter()
+        .filter(|e| matches!(e, Event::DriveState { .. }))
+        .collect();
+    let vr = |state| Event::DriveState {
+        drive: Drive::VerticalRight,
+        state,
+    };
+    assert_eq!(
+        states,
+        [
+            vr(NmtState::Stopped),
+            vr(NmtState::Operational),
+            vr(NmtState::Stopped)
+        ]
+    );
+}
+
+#[test]
 fn bus_off_is_a_fault_and_error_passive_an_alarm() {
     let mut r = Run::new();
     r.cycle().unwrap();
@@ -623,15 +658,81 @@ fn full_transmit_queue_is_counted_not_retried() {
     r.events();
     let sent = r.p.stats().frames_tx;
     for _ in 0..3 {
-        r.p.tx_dropped(0);
+        r.p.tx_dropped();
     }
     assert_eq!(r.p.stats().tx_dropped, 3);
     assert_eq!(r.p.stats().frames_tx, sent - 3);
+    r.cycle().unwrap();
+    let dropped = |total| Event::Counted {
+        what: Count::TxDropped,
+        total,
+    };
+    assert_eq!(r.events(), vec![dropped(3)], "the first drops at once");
+    // More drops every cycle: reported again only once COUNT_REPORT_NS has passed.
+    let cycles = COUNT_REPORT_NS / MS;
+    let mut seen = Vec::new();
+    for _ in 0..cycles {
+        r.p.tx_dropped();
+        r.cycle().unwrap();
+        seen.extend(
+            r.events()
+                .into_iter()
+                .filter(|e| matches!(e, Event::Counted { .. })),
+        );
+    }
+    assert_eq!(seen, vec![dropped(3 + cycles)], "{seen:?}");
+    // At the end of a test every grown counter is reported.
+    r.p.tx_dropped();
+    r.p.report_counts(r.now);
+    assert_eq!(r.events(), vec![dropped(4 + cycles)]);
+    r.p.report_counts(r.now);
+    assert_eq!(r.events(), vec![], "nothing grew");
+}
+
+#[test]
+fn nmt_commands_sent_are_events() {
+    let mut r = Run::new();
     assert_eq!(
         r.events(),
-        vec![Event::TxDropped { iface: 0 }],
-        "one event per cycle"
+        vec![Event::NmtSent {
+            command: codec::nmt::START
+        }]
     );
+    r.cycle().unwrap();
+    r.events();
+    r.tx.clear();
+    r.p.stop(&mut r.tx);
+    assert_eq!(
+        r.events(),
+        vec![Event::NmtSent {
+            command: codec::nmt::STOP
+        }]
+    );
+}
+
+#[test]
+fn a_lost_pdo_is_not_awaited_and_is_taken_again_when_it_comes() {
+    let mut r = Run::new();
+    r.cycle().unwrap();
+    r.rig.silent = Some(Drive::Traction);
+    let limit = shipped_can().feedback_missing_cycles;
+    for k in 1..=limit + 1 {
+        r.now += MS;
+        r.tx.clear();
+        r.p.begin_cycle(&Commands::default(), r.now, &mut r.tx);
+        for (i, f) in r.rig.answer(&r.tx) {
+            r.p.on_frame(i, &f, r.now);
+        }
+        // Awaited until it is lost (after `limit` missing cycles), then not.
+        assert_eq!(r.p.complete(), k > limit, "cycle {k}");
+        let _ = r.p.end_cycle(r.now + MS / 2, DT);
+    }
+    r.rig.silent = None;
+    assert!(r.cycle().is_ok(), "back with the current counter");
+    assert!(r.events().contains(&Event::FeedbackBack {
+        drive: Drive::Traction,
+        pdo: 0
+    }));
 }
 
 #[test]
@@ -641,6 +742,7 @@ fn saturated_commands_are_flagged_once_per_episode() {
         traction_torque: 1e6,
         ..Commands::default()
     };
+    r.events();
     for _ in 0..3 {
         r.cycle_with(&big, &[]).unwrap();
     }
@@ -774,7 +876,16 @@ fn the_cycle_does_not_allocate() {
             },
         );
         let _ = r.p.end_cycle(r.now, DT);
-        while r.p.pop_event().is_some() {}
+        // The events as the run logs them: formatted in place.
+        while let Some(e) = r.p.pop_event() {
+            std::hint::black_box(backend_event(&e));
+        }
+    }
+    r.p.report_counts(r.now);
+    r.tx.clear();
+    r.p.stop(&mut r.tx);
+    while let Some(e) = r.p.pop_event() {
+        std::hint::black_box(backend_event(&e));
     }
     ARMED.with(|a| a.set(false));
     assert_eq!(ALLOCS.with(|c| c.get()), 0);

@@ -1,7 +1,7 @@
 //! `rig run`: a test on the in-process plant (or the rig's CAN drives), logged to MCAP.
 
 use super::{EXIT_BAD_INPUT, EXIT_FAILURE};
-use crate::run::{RunOptions, Summary, run, socket_path_for};
+use crate::run::{CanSummary, RunOptions, Summary, run, socket_path_for};
 use rig_io::can::CanBackend;
 use rig_plant::rig::RigPlant;
 use std::io::Write;
@@ -133,11 +133,12 @@ pub fn run_cmd(args: &RunArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 
             return EXIT_FAILURE;
         }
         let r = run(&rig, &test, &mut drives, "can", &opts);
+        // The run stopped the drives and logged the events; not so if it failed early.
         drives.stop();
-        while let Some(e) = drives.pop_event() {
-            let _ = writeln!(err, "CAN: {e}");
+        while let Some(e) = drives.pop_protocol_event() {
+            let _ = writeln!(err, "CAN (not logged): {e}");
         }
-        let s = drives.protocol().stats();
+        let s = *drives.protocol().stats();
         let _ = writeln!(
             err,
             "CAN: {} cycles, {} frames out, {} in, {} dropped on a full queue, {} missing feedback \
@@ -153,7 +154,10 @@ pub fn run_cmd(args: &RunArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 
             s.emergencies,
             s.error_frames
         );
-        r
+        r.map(|mut summary| {
+            summary.can = Some(CanSummary::from(&s));
+            summary
+        })
     } else {
         let _ = writeln!(err, "building the plant (contact geometry table)...");
         let mut plant = match RigPlant::new(&rig) {

@@ -41,5 +41,5 @@ pub mod transport;
 
 pub use budget::{MAX_LOAD, bus_loads};
 pub use codec::{Alarm, Frame, Severity};
-pub use protocol::{Event, Protocol, Stats, TxBuf, TxFrame};
+pub use protocol::{COUNT_REPORT_NS, Count, Event, Protocol, Stats, TxBuf, TxFrame};
 pub use transport::{CanBackend, CanPort, PortRx, TransportError, wait_readable};

@@ -16,7 +16,16 @@
 //!    seen (bus off, a drive's heartbeat lost, a stopping EMCY).
 //!
 //! A frame of wrong length, unknown identifier or a counter other than the current SYNC's
-//! (a late answer to an earlier SYNC) is counted in [`Stats`] and ignored.
+//! (a late answer to an earlier SYNC) is counted in [`Stats`] and ignored. A feedback PDO once
+//! lost (missing `feedback_missing_cycles` cycles in a row) is no longer awaited: the cycle is
+//! complete without it (a silent drive does not hold every cycle to its deadline), and it is
+//! taken again, and reported back, as soon as it arrives with the current counter.
+//!
+//! Everything noticed becomes an [`Event`] in a fixed ring ([`Protocol::pop_event`]): EMCYs,
+//! feedback and heartbeats lost and back, the drives' NMT states, the NMT commands sent, bus
+//! errors, and the frame counters ([`Count`]: wrong length, unknown id, stale counter, ENOBUFS,
+//! transmit errors) whenever they grew, the first growth at once and then at most every
+//! [`COUNT_REPORT_NS`] (a drive sending corrupt frames every cycle does not flood the log).
 
 use super::codec::{
     self, Alarm, BusError, Emergency, Frame, Kind, MessageDef, NmtState, SYNC_OVERFLOW, Severity,
@@ -130,13 +139,67 @@ pub enum Event {
     BusRestarted {
         iface: u8,
     },
-    /// Frames dropped because the interface's transmit queue was full (ENOBUFS).
-    TxDropped {
-        iface: u8,
+    /// A frame counter grew: its total so far.
+    Counted {
+        what: Count,
+        total: u64,
     },
     /// A command was beyond its PDO's range and went out saturated.
     CommandSaturated(Drive),
+    /// The controller sent an NMT command to all nodes ([`codec::nmt`]).
+    NmtSent {
+        command: u8,
+    },
 }
+
+/// The frame counters of [`Stats`] that are reported as [`Event::Counted`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Count {
+    WrongLength,
+    UnknownId,
+    StaleCounter,
+    /// Frames not sent because the transmit queue was full (ENOBUFS).
+    TxDropped,
+    TxErrors,
+}
+
+impl Count {
+    pub const ALL: [Count; 5] = [
+        Count::WrongLength,
+        Count::UnknownId,
+        Count::StaleCounter,
+        Count::TxDropped,
+        Count::TxErrors,
+    ];
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Count::WrongLength => "frames of wrong length",
+            Count::UnknownId => "frames of unknown id",
+            Count::StaleCounter => "frames with a stale counter",
+            Count::TxDropped => "frames dropped on a full transmit queue (ENOBUFS)",
+            Count::TxErrors => "transmit errors",
+        }
+    }
+
+    /// The counter's value in `s`.
+    pub fn of(self, s: &Stats) -> u64 {
+        match self {
+            Count::WrongLength => s.rx_wrong_length,
+            Count::UnknownId => s.rx_unknown_id,
+            Count::StaleCounter => s.rx_stale_counter,
+            Count::TxDropped => s.tx_dropped,
+            Count::TxErrors => s.tx_errors,
+        }
+    }
+}
+
+/// A frame counter that keeps growing is reported at most this often, ns.
+pub const COUNT_REPORT_NS: u64 = 500_000_000;
 
 impl Event {
     pub fn severity(&self) -> Severity {
@@ -150,9 +213,53 @@ impl Event {
             Event::FeedbackLost { .. }
             | Event::ErrorPassive { .. }
             | Event::ErrorWarning { .. }
-            | Event::TxDropped { .. }
+            | Event::Counted { .. }
             | Event::CommandSaturated(_) => Severity::Warning,
             _ => Severity::Info,
+        }
+    }
+
+    /// The event's number in the run log's `code` field (stable: part of the log format).
+    pub fn code(&self) -> u16 {
+        match self {
+            Event::Emergency { .. } => 1,
+            Event::FeedbackLost { .. } => 2,
+            Event::FeedbackBack { .. } => 3,
+            Event::HeartbeatLost(_) => 4,
+            Event::HeartbeatBack(_) => 5,
+            Event::DriveState { .. } => 6,
+            Event::BusOff { .. } => 7,
+            Event::ErrorPassive { .. } => 8,
+            Event::ErrorWarning { .. } => 9,
+            Event::BackToErrorActive { .. } => 10,
+            Event::BusRestarted { .. } => 11,
+            Event::CommandSaturated(_) => 12,
+            Event::NmtSent { .. } => 13,
+            Event::Counted { what, .. } => 20 + what.index() as u16,
+        }
+    }
+
+    /// The event's two values in the run log (`a`, `b`): the drive's index (or the
+    /// interface's) and what it reported (EMCY code, PDO index, NMT state byte; a count's
+    /// total is `a`).
+    pub fn values(&self) -> (f64, f64) {
+        let d = |d: &Drive| d.index() as f64;
+        match self {
+            Event::Emergency { drive, emcy } => (d(drive), f64::from(emcy.code)),
+            Event::FeedbackLost { drive, pdo } | Event::FeedbackBack { drive, pdo } => {
+                (d(drive), f64::from(*pdo))
+            }
+            Event::HeartbeatLost(drive)
+            | Event::HeartbeatBack(drive)
+            | Event::CommandSaturated(drive) => (d(drive), 0.0),
+            Event::DriveState { drive, state } => (d(drive), f64::from(state.byte())),
+            Event::BusOff { iface }
+            | Event::ErrorPassive { iface }
+            | Event::ErrorWarning { iface }
+            | Event::BackToErrorActive { iface }
+            | Event::BusRestarted { iface } => (f64::from(*iface), 0.0),
+            Event::NmtSent { command } => (f64::from(*command), 0.0),
+            Event::Counted { total, .. } => (*total as f64, 0.0),
         }
     }
 }
@@ -189,10 +296,19 @@ impl fmt::Display for Event {
             Event::ErrorWarning { iface } => write!(f, "interface {iface}: error warning"),
             Event::BackToErrorActive { iface } => write!(f, "interface {iface}: error active"),
             Event::BusRestarted { iface } => write!(f, "interface {iface}: restarted"),
-            Event::TxDropped { iface } => {
-                write!(f, "interface {iface}: transmit queue full (ENOBUFS)")
-            }
+            Event::Counted { what, total } => write!(f, "{total} {} so far", what.name()),
             Event::CommandSaturated(d) => write!(f, "{} drive: command saturated", d.name()),
+            Event::NmtSent { command } => {
+                let what = match *command {
+                    codec::nmt::START => "start",
+                    codec::nmt::STOP => "stop",
+                    codec::nmt::PRE_OPERATIONAL => "enter pre-operational",
+                    codec::nmt::RESET_NODE => "reset node",
+                    codec::nmt::RESET_COMMUNICATION => "reset communication",
+                    _ => "unknown command",
+                };
+                write!(f, "NMT {what} sent to all nodes")
+            }
         }
     }
 }
@@ -259,6 +375,8 @@ struct DriveState {
     heard_ns: u64,
     heartbeat_lost: bool,
     state: Option<NmtState>,
+    /// Its heartbeat said operational since the latest start.
+    operational_since_start: bool,
     saturating: bool,
 }
 
@@ -279,7 +397,9 @@ pub struct Protocol {
     time: f64,
     y: Measurements,
     pending_fault: Option<&'static str>,
-    tx_dropped_this_cycle: [bool; 2],
+    /// Per [`Count`]: the total last reported and when.
+    reported: [u64; 5],
+    reported_ns: [u64; 5],
     events: [Option<Event>; EVENTS],
     ev_head: usize,
     ev_len: usize,
@@ -299,6 +419,7 @@ impl Protocol {
             heard_ns: 0,
             heartbeat_lost: false,
             state: None,
+            operational_since_start: false,
             saturating: false,
         };
         let mut drives = [blank; 6];
@@ -364,7 +485,8 @@ impl Protocol {
             time: 0.0,
             y: Measurements::default(),
             pending_fault: None,
-            tx_dropped_this_cycle: [false; 2],
+            reported: [0; 5],
+            reported_ns: [0; 5],
             events: [None; EVENTS],
             ev_head: 0,
             ev_len: 0,
@@ -436,9 +558,13 @@ impl Protocol {
                 codec::heartbeat_frame(self.controller_node, NmtState::Operational),
             );
         }
+        self.event(Event::NmtSent {
+            command: codec::nmt::START,
+        });
         for d in self.drives.iter_mut() {
             d.heard_ns = now_ns;
             d.heartbeat_lost = false;
+            d.operational_since_start = false;
         }
         self.next_heartbeat_ns = now_ns.saturating_add(self.heartbeat_period_ns);
         self.running = true;
@@ -454,7 +580,34 @@ impl Protocol {
         for i in 0..self.n_ifaces {
             self.send(out, i, codec::nmt_frame(codec::nmt::STOP, 0));
         }
+        self.event(Event::NmtSent {
+            command: codec::nmt::STOP,
+        });
         self.running = false;
+    }
+
+    /// Reports every frame counter that grew since its last report, now (the end of a test:
+    /// the log gets the final totals).
+    pub fn report_counts(&mut self, now_ns: u64) {
+        self.counts(now_ns, true);
+    }
+
+    /// [`Event::Counted`] for the counters that grew: at once the first time, then when
+    /// [`COUNT_REPORT_NS`] has passed since the last report; every one that grew when `all`.
+    fn counts(&mut self, now_ns: u64, all: bool) {
+        for what in Count::ALL {
+            let i = what.index();
+            let total = what.of(&self.stats);
+            if total > self.reported[i]
+                && (all
+                    || self.reported[i] == 0
+                    || now_ns.saturating_sub(self.reported_ns[i]) >= COUNT_REPORT_NS)
+            {
+                self.reported[i] = total;
+                self.reported_ns[i] = now_ns;
+                self.event(Event::Counted { what, total });
+            }
+        }
     }
 
     /// Frames of one cycle: the commands, SYNC, and the heartbeat when due.
@@ -465,7 +618,6 @@ impl Protocol {
             self.counter + 1
         };
         let c = self.counter;
-        self.tx_dropped_this_cycle = [false; 2];
         let values = [
             u.vertical_left_current,
             u.vertical_right_current,
@@ -508,15 +660,11 @@ impl Protocol {
         }
     }
 
-    /// The transport could not queue a frame on `iface` (ENOBUFS): counted, not retried.
-    pub fn tx_dropped(&mut self, iface: u8) {
+    /// The transport could not queue a frame (ENOBUFS): counted (and reported as
+    /// [`Count::TxDropped`]), not retried.
+    pub fn tx_dropped(&mut self) {
         self.stats.tx_dropped += 1;
         self.stats.frames_tx = self.stats.frames_tx.saturating_sub(1);
-        let i = usize::from(iface).min(1);
-        if !self.tx_dropped_this_cycle[i] {
-            self.tx_dropped_this_cycle[i] = true;
-            self.event(Event::TxDropped { iface });
-        }
     }
 
     /// Another transmit error on `iface`.
@@ -587,12 +735,22 @@ impl Protocol {
                 s.heartbeat_lost = false;
                 let changed = s.state != Some(state);
                 s.state = Some(state);
+                // A drive stopped before the start may still say so once after it (its
+                // heartbeat crossed the NMT start): only a stop after it was operational, or a
+                // reboot, is a fault. A drive that stays stopped sends no feedback: the
+                // watchdog's.
+                let left = match state {
+                    NmtState::BootUp => true,
+                    NmtState::Stopped => s.operational_since_start,
+                    _ => false,
+                };
+                s.operational_since_start |= state == NmtState::Operational;
                 if back {
                     self.event(Event::HeartbeatBack(d));
                 }
                 if changed {
                     self.event(Event::DriveState { drive: d, state });
-                    if self.running && matches!(state, NmtState::BootUp | NmtState::Stopped) {
+                    if self.running && left {
                         self.fault("drive left the operational state");
                     }
                 }
@@ -626,12 +784,13 @@ impl Protocol {
         }
     }
 
-    /// Has every feedback PDO due this cycle arrived? (The transport may stop waiting.)
+    /// Has every feedback PDO due this cycle arrived, lost ones aside? (The transport may stop
+    /// waiting.)
     pub fn complete(&self) -> bool {
         self.slots
             .iter()
             .flatten()
-            .all(|s| !s.expected || s.received)
+            .all(|s| !s.expected || s.received || s.lost)
     }
 
     /// The cycle's result at its deadline `now_ns`; `dt` is the cycle's length, s.
@@ -684,6 +843,7 @@ impl Protocol {
                 }
             }
         }
+        self.counts(now_ns, false);
         if control_fresh {
             self.y.time = self.time;
         }
@@ -706,6 +866,11 @@ impl Protocol {
     pub fn node(&self, d: Drive) -> (u8, u8) {
         let s = self.drives[d.index()];
         (s.node, s.iface)
+    }
+
+    /// The heartbeat producer period, ns.
+    pub fn heartbeat_period_ns(&self) -> u64 {
+        self.heartbeat_period_ns
     }
 
     /// The last NMT state a drive's heartbeat reported.

@@ -29,15 +29,17 @@
 //!   bitrate 1000000 [dbitrate 5000000 fd on]`), not here; the rig file's bit rates are for the
 //!   bus budget and must match.
 
-use super::codec::{self, Frame};
-use super::protocol::{Protocol, ProtocolError, TxBuf};
-use crate::backend::{Backend, BackendError};
+use super::codec::{self, Frame, NmtState};
+use super::protocol::{Event, Protocol, ProtocolError, TxBuf};
+use crate::backend::{Backend, BackendError, BackendEvent};
+use crate::log::EventText;
 use rig_config::rig::{CanConfig, CanInterface};
 use rig_plant::plant::{Commands, Measurements};
 use socketcan::{
     CanAnyFrame, CanFdFrame, CanFdSocket, CanFrame, CanSocket, EmbeddedFrame, Frame as _, Id,
     Socket, SocketOptions, StandardId, id::FdFlags,
 };
+use std::fmt::Write as _;
 use std::io;
 use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
@@ -335,8 +337,9 @@ impl CanBackend {
         &self.proto
     }
 
-    /// Events (EMCY alarms, lost heartbeats, bus off, ...) since the last call, oldest first.
-    pub fn pop_event(&mut self) -> Option<super::protocol::Event> {
+    /// The next protocol event (EMCY alarms, lost heartbeats, bus off, counts, ...), oldest
+    /// first (the run takes them through [`Backend::pop_event`]).
+    pub fn pop_protocol_event(&mut self) -> Option<Event> {
         self.proto.pop_event()
     }
 
@@ -357,7 +360,7 @@ impl CanBackend {
                     if e.raw_os_error() == Some(libc::ENOBUFS)
                         || e.kind() == io::ErrorKind::WouldBlock =>
                 {
-                    self.proto.tx_dropped(t.iface)
+                    self.proto.tx_dropped()
                 }
                 Err(_) => self.proto.tx_error(),
             }
@@ -385,11 +388,60 @@ impl CanBackend {
         Ok(())
     }
 
-    /// Test end: zero commands and NMT stop to every node.
+    /// Test end: zero commands and NMT stop to every node, then the drives' answers until
+    /// every drive's heartbeat says stopped or [`STOP_CONFIRM_HEARTBEATS`] heartbeat periods
+    /// passed (late feedback is counted too); the counters' final totals become events. Once
+    /// per start; later calls do nothing.
     pub fn stop(&mut self) {
+        if !self.started {
+            return;
+        }
+        self.started = false;
         self.proto.stop(&mut self.tx);
         self.flush_tx();
-        self.started = false;
+        let wait = self
+            .proto
+            .heartbeat_period_ns()
+            .saturating_mul(STOP_CONFIRM_HEARTBEATS);
+        let deadline = self.now_ns().saturating_add(wait);
+        self.receive_until(deadline, |p| {
+            rig_config::rig::Drive::ALL
+                .iter()
+                .all(|&d| p.drive_state(d) == Some(NmtState::Stopped))
+        });
+        let now = self.now_ns();
+        self.proto.report_counts(now);
+    }
+
+    /// Takes frames until `done` says so or the clock reaches `deadline` (ns), never past it.
+    fn receive_until(&mut self, deadline: u64, done: fn(&Protocol) -> bool) {
+        let mut fds = [libc::pollfd {
+            fd: -1,
+            events: libc::POLLIN,
+            revents: 0,
+        }; 2];
+        for (p, s) in fds.iter_mut().zip(&self.socks) {
+            p.fd = s.fd();
+        }
+        let nfds = self.socks.len().min(2) as libc::nfds_t;
+        loop {
+            let now = self.now_ns();
+            self.drain(now);
+            if done(&self.proto) || now >= deadline {
+                break;
+            }
+            let left = deadline - now;
+            let ts = libc::timespec {
+                tv_sec: (left / 1_000_000_000) as libc::time_t,
+                tv_nsec: (left % 1_000_000_000) as libc::c_long,
+            };
+            // SAFETY: `fds` holds `nfds` initialised pollfd structures; `ts` outlives the call;
+            // a null signal mask leaves the mask as it is.
+            let rc = unsafe { libc::ppoll(fds.as_mut_ptr(), nfds, &ts, std::ptr::null()) };
+            if rc < 0 && io::Error::last_os_error().kind() != io::ErrorKind::Interrupted {
+                break;
+            }
+        }
     }
 
     fn drain(&mut self, now_ns: u64) -> bool {
@@ -427,34 +479,32 @@ impl Backend for CanBackend {
         let deadline = t0.saturating_add(self.window.as_nanos() as u64);
         self.proto.begin_cycle(commands, t0, &mut self.tx);
         self.flush_tx();
-        let mut fds = [libc::pollfd {
-            fd: -1,
-            events: libc::POLLIN,
-            revents: 0,
-        }; 2];
-        for (p, s) in fds.iter_mut().zip(&self.socks) {
-            p.fd = s.fd();
-        }
-        let nfds = self.socks.len().min(2) as libc::nfds_t;
-        loop {
-            let now = self.now_ns();
-            self.drain(now);
-            if self.proto.complete() || now >= deadline {
-                break;
-            }
-            let left = deadline - now;
-            let ts = libc::timespec {
-                tv_sec: (left / 1_000_000_000) as libc::time_t,
-                tv_nsec: (left % 1_000_000_000) as libc::c_long,
-            };
-            // SAFETY: `fds` holds `nfds` initialised pollfd structures; `ts` outlives the call;
-            // a null signal mask leaves the mask as it is.
-            let rc = unsafe { libc::ppoll(fds.as_mut_ptr(), nfds, &ts, std::ptr::null()) };
-            if rc < 0 && io::Error::last_os_error().kind() != io::ErrorKind::Interrupted {
-                break;
-            }
-        }
+        self.receive_until(deadline, Protocol::complete);
         let now = self.now_ns();
         self.proto.end_cycle(now, dt)
     }
+
+    fn pop_event(&mut self) -> Option<BackendEvent> {
+        self.proto.pop_event().map(|e| backend_event(&e))
+    }
+
+    fn end(&mut self) {
+        self.stop();
+    }
 }
+
+/// A protocol event as the run logs it (formatted in place: no allocation).
+pub fn backend_event(e: &Event) -> BackendEvent {
+    let mut text = EventText::EMPTY;
+    let _ = write!(text, "{e}");
+    let (a, b) = e.values();
+    BackendEvent {
+        code: e.code(),
+        a,
+        b,
+        text,
+    }
+}
+
+/// How many heartbeat periods [`CanBackend::stop`] waits at most for the drives to confirm.
+pub const STOP_CONFIRM_HEARTBEATS: u64 = 2;
