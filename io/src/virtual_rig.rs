@@ -19,13 +19,14 @@
 //!   answers a tick.
 //!
 //! Fault injection ([`Fault`], `--fault` on the command line), times in seconds from the latest
-//! NMT start as the clock given in says:
+//! NMT start as the clock given in says; a fault ending in `#N` acts in the Nth test only (the
+//! Nth NMT start since the virtual rig began, from 1), else in every test:
 //!
 //! | fault | text | what the drive does | what the controller sees |
 //! |---|---|---|---|
 //! | silent | `silent:DRIVE@T` | from T sends nothing (no feedback, heartbeat, EMCY) | feedback lost (stale), then heartbeat lost: alarm, controlled stop |
 //! | EMCY | `emcy:DRIVE:CODE@T` | at T sends one EMCY with CODE (hex `0x2310` or decimal) | the code's alarm; a stopping one stops the run |
-//! | corrupt | `corrupt:DRIVE@T` | on the first SYNC at or after T sends its first feedback PDO one byte short | counted as wrong length and ignored, one missing cycle |
+//! | corrupt | `corrupt:DRIVE@T` | from T sends its first feedback PDO one byte short on every SYNC | each counted as wrong length and ignored; after `feedback_missing_cycles` the feedback is lost (stale): the watchdog's alarm, controlled stop |
 //! | no heartbeat | `no-heartbeat:DRIVE@T` | from T stops heartbeating, PDOs go on | heartbeat lost: alarm, controlled stop |
 //!
 //! DRIVE is a key of `[backend.can.drives]` (`vertical_left`, ..., `-` for `_` is accepted).
@@ -66,8 +67,9 @@ pub enum VirtualRigError {
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[error(
     "fault {text:?}: {what} (allowed: silent:DRIVE@T, emcy:DRIVE:CODE@T, corrupt:DRIVE@T, \
-     no-heartbeat:DRIVE@T; DRIVE one of vertical_left, vertical_right, lateral, yaw, traction, \
-     differential; T seconds >= 0 from the NMT start)"
+     no-heartbeat:DRIVE@T, each optionally ending in #N; DRIVE one of vertical_left, \
+     vertical_right, lateral, yaw, traction, differential; T seconds >= 0 from the NMT start; \
+     N the test it acts in, from 1)"
 )]
 pub struct FaultParseError {
     pub text: String,
@@ -81,8 +83,8 @@ pub enum FaultKind {
     Silent,
     /// The node sends one EMCY with this error code at the fault's time.
     Emcy { code: u16 },
-    /// The node sends its first feedback PDO one byte short on the first SYNC at or after the
-    /// fault's time.
+    /// The node sends its first feedback PDO one byte short on every SYNC from the fault's
+    /// time on.
     Corrupt,
     /// The node stops heartbeating from the fault's time on (its PDOs go on).
     NoHeartbeat,
@@ -95,6 +97,16 @@ pub struct Fault {
     pub kind: FaultKind,
     /// Seconds from the latest NMT start.
     pub at_s: f64,
+    /// The test (NMT start since the virtual rig began, from 1) it acts in; every test if
+    /// `None`.
+    pub test: Option<u32>,
+}
+
+impl Fault {
+    /// Does it act in test number `test` (from 1)?
+    pub fn in_test(&self, test: u32) -> bool {
+        self.test.is_none_or(|n| n == test)
+    }
 }
 
 fn parse_drive(s: &str) -> Option<Drive> {
@@ -109,7 +121,20 @@ impl FromStr for Fault {
             text: text.to_string(),
             what,
         };
-        let (head, at) = text.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
+        let (spec, test) = match text.rsplit_once('#') {
+            Some((spec, n)) => {
+                let n: u32 = n
+                    .trim()
+                    .parse()
+                    .map_err(|_| bad("#N is not a whole number"))?;
+                if n == 0 {
+                    return Err(bad("#N counts tests from 1"));
+                }
+                (spec, Some(n))
+            }
+            None => (text, None),
+        };
+        let (head, at) = spec.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
         let at_s: f64 = at.trim().parse().map_err(|_| bad("T is not a number"))?;
         if !(at_s.is_finite() && at_s >= 0.0) {
             return Err(bad("T is not a time >= 0"));
@@ -136,7 +161,12 @@ impl FromStr for Fault {
         if parts.next().is_some() {
             return Err(bad("too many fields"));
         }
-        Ok(Fault { drive, kind, at_s })
+        Ok(Fault {
+            drive,
+            kind,
+            at_s,
+            test,
+        })
     }
 }
 
@@ -148,6 +178,10 @@ impl fmt::Display for Fault {
             FaultKind::Emcy { code } => write!(f, "emcy:{d}:{code:#06x}@{}", self.at_s),
             FaultKind::Corrupt => write!(f, "corrupt:{d}@{}", self.at_s),
             FaultKind::NoHeartbeat => write!(f, "no-heartbeat:{d}@{}", self.at_s),
+        }?;
+        match self.test {
+            Some(n) => write!(f, "#{n}"),
+            None => Ok(()),
         }
     }
 }
@@ -203,6 +237,8 @@ pub struct VirtualRig<P: Backend = RigPlant> {
     next_heartbeat_ns: u64,
     /// The latest NMT start, ns on the given clock.
     started_ns: Option<u64>,
+    /// Tests begun (fresh NMT starts).
+    tests: u32,
     /// The SYNC counter being collected and on which interfaces it arrived.
     collecting: Option<u8>,
     seen: [bool; 2],
@@ -287,6 +323,7 @@ impl<P: Backend> VirtualRig<P> {
             heartbeat_period_ns: u64::from(can.heartbeat_period_ms.max(1)) * 1_000_000,
             next_heartbeat_ns: 0,
             started_ns: None,
+            tests: 0,
             collecting: None,
             seen: [false; 2],
             last_stepped: None,
@@ -311,6 +348,11 @@ impl<P: Backend> VirtualRig<P> {
     /// The measurements of the latest step.
     pub fn measurements(&self) -> &Measurements {
         &self.y
+    }
+
+    /// Tests begun so far (fresh NMT starts: the controller's start on every interface is one).
+    pub fn tests(&self) -> u32 {
+        self.tests
     }
 
     /// The drive's NMT state.
@@ -350,10 +392,12 @@ impl<P: Backend> VirtualRig<P> {
         let Some(t) = self.since_start(now_ns) else {
             return false;
         };
-        self.faults
-            .iter()
-            .flatten()
-            .any(|a| a.fault.drive == d && pick(a.fault.kind) && t >= a.fault.at_s)
+        self.faults.iter().flatten().any(|a| {
+            a.fault.drive == d
+                && pick(a.fault.kind)
+                && a.fault.in_test(self.tests)
+                && t >= a.fault.at_s
+        })
     }
 
     fn silent(&self, d: Drive, now_ns: u64) -> bool {
@@ -382,6 +426,7 @@ impl<P: Backend> VirtualRig<P> {
                 let Some(a) = self.faults[k] else { continue };
                 if let FaultKind::Emcy { code } = a.fault.kind
                     && !a.done
+                    && a.fault.in_test(self.tests)
                     && t >= a.fault.at_s
                 {
                     self.faults[k] = Some(Armed { done: true, ..a });
@@ -516,6 +561,7 @@ impl<P: Backend> VirtualRig<P> {
             };
             if fresh {
                 self.started_ns = Some(now_ns);
+                self.tests = self.tests.saturating_add(1);
                 for a in self.faults.iter_mut().flatten() {
                     a.done = false;
                 }
@@ -588,7 +634,7 @@ impl<P: Backend> VirtualRig<P> {
                     continue;
                 }
                 let (mut f, _) = codec::encode_feedback(def, n.tpdo[k], &self.y, c);
-                if k == 0 && self.corrupt_due(n.drive, now_ns) {
+                if k == 0 && self.active(n.drive, now_ns, |k| k == FaultKind::Corrupt) {
                     f.len = f.len.saturating_sub(1);
                     self.stats.corrupt_sent += 1;
                 }
@@ -597,24 +643,6 @@ impl<P: Backend> VirtualRig<P> {
         }
         self.seen = [false; 2];
     }
-
-    /// Is a corrupt-frame fault of `d` due now? (Fires once.)
-    fn corrupt_due(&mut self, d: Drive, now_ns: u64) -> bool {
-        let Some(t) = self.since_start(now_ns) else {
-            return false;
-        };
-        for a in self.faults.iter_mut().flatten() {
-            if a.fault.drive == d
-                && a.fault.kind == FaultKind::Corrupt
-                && !a.done
-                && t >= a.fault.at_s
-            {
-                a.done = true;
-                return true;
-            }
-        }
-        false
-    }
 }
 
 #[cfg(test)]
@@ -622,7 +650,7 @@ mod tests {
     use super::*;
     use crate::backend::BackendError;
     use crate::can::codec::Alarm;
-    use crate::can::{Event, Protocol};
+    use crate::can::{Count, Event, Protocol};
 
     /// A plant that shows what it was given: forces proportional to the currents, the yaw
     /// angle to the yaw torque, the speed to the traction torque.
@@ -776,10 +804,14 @@ mod tests {
         assert_eq!(b.vr.stats().commands_ignored, 0);
         assert!(b.proto.healthy());
         assert!(
-            b.events()
-                .iter()
-                .all(|e| matches!(e, Event::DriveState { .. })),
-            "only the drives' state changes"
+            b.events().iter().all(|e| matches!(
+                e,
+                Event::DriveState { .. }
+                    | Event::NmtSent {
+                        command: codec::nmt::START
+                    }
+            )),
+            "only the NMT start and the drives' state changes"
         );
     }
 
@@ -837,16 +869,65 @@ mod tests {
     }
 
     #[test]
-    fn a_corrupt_frame_is_counted_and_ignored() {
+    fn corrupt_feedback_is_counted_every_cycle_and_goes_stale() {
         let mut b = Bench::new(&["corrupt:vertical_right@0.02".parse().expect("fault")]);
         let (fault, stale) = b.run_to_fault(100);
-        assert_eq!((fault, stale), (None, 0));
+        assert_eq!(fault, None, "the heartbeats go on: no backend fault");
         let s = *b.proto.stats();
-        assert_eq!(s.rx_wrong_length, 1);
-        assert_eq!(s.feedback_missing[Drive::VerticalRight.index()], 1);
-        assert_eq!(s.feedback_missing.iter().sum::<u64>(), 1);
-        assert_eq!(b.vr.stats().corrupt_sent, 1);
-        assert!(b.proto.healthy());
+        let sent = b.vr.stats().corrupt_sent;
+        // From 0.02 s on the clock of one period per cycle: every later cycle's frame.
+        assert!((75..=82).contains(&sent), "{sent} corrupt frames");
+        assert_eq!(s.rx_wrong_length, sent, "each one counted");
+        assert_eq!(s.feedback_missing[Drive::VerticalRight.index()], sent);
+        assert_eq!(
+            s.feedback_missing.iter().sum::<u64>(),
+            sent,
+            "no other drive"
+        );
+        // Held for feedback_missing_cycles - 1 cycles, stale from then on.
+        let (can, _) = can();
+        assert_eq!(
+            stale as u64,
+            sent - u64::from(can.feedback_missing_cycles - 1)
+        );
+        assert!(!b.proto.healthy());
+        let ev = b.events();
+        assert!(ev.contains(&Event::FeedbackLost {
+            drive: Drive::VerticalRight,
+            pdo: 0
+        }));
+        // The count is reported at once and then at most every COUNT_REPORT_NS (0.5 s):
+        // within 0.1 s, once.
+        let counted: Vec<_> = ev
+            .iter()
+            .filter(|e| matches!(e, Event::Counted { .. }))
+            .collect();
+        assert_eq!(
+            counted,
+            [&Event::Counted {
+                what: Count::WrongLength,
+                total: 1
+            }]
+        );
+    }
+
+    #[test]
+    fn a_fault_for_the_second_test_waits_for_it() {
+        let mut b = Bench::new(&["emcy:lateral:0xFF01@0.01#2".parse().expect("fault")]);
+        assert_eq!(b.vr.tests(), 1);
+        assert_eq!(b.run_to_fault(50), (None, 0), "not in the first test");
+        b.proto.stop(&mut b.to_drives);
+        b.deliver_to_drives();
+        b.deliver_to_ctrl();
+        // The next test, one heartbeat period later at least (a fresh start).
+        b.now_ns += 200_000_000;
+        b.proto.start(b.now_ns, &mut b.to_drives);
+        b.deliver_to_drives();
+        b.deliver_to_ctrl();
+        assert_eq!(b.vr.tests(), 2);
+        let (fault, _) = b.run_to_fault(50);
+        assert_eq!(fault.map(|f| f.1), Some("drive emergency (EMCY)"));
+        assert_eq!(b.vr.stats().emergencies_sent, 1);
     }
 
     #[test]
@@ -895,7 +976,8 @@ mod tests {
             Fault {
                 drive: Drive::VerticalLeft,
                 kind: FaultKind::Emcy { code: 0x2310 },
-                at_s: 1.5
+                at_s: 1.5,
+                test: None,
             }
         );
         assert_eq!(f.to_string().parse::<Fault>(), Ok(f));
@@ -903,6 +985,7 @@ mod tests {
             "silent:yaw@0",
             "corrupt:lateral@2",
             "no-heartbeat:traction@0.5",
+            "silent:yaw@0.1#3",
         ] {
             let f: Fault = s.parse().expect(s);
             assert_eq!(f.to_string().parse::<Fault>(), Ok(f));
@@ -915,6 +998,9 @@ mod tests {
             "emcy:yaw:0x1FFFF@1",
             "silent:yaw@-1",
             "silent:yaw:x@1",
+            "silent:yaw@1#0",
+            "silent:yaw@1#x",
+            "silent:yaw#2",
         ] {
             assert!(bad.parse::<Fault>().is_err(), "{bad}");
         }

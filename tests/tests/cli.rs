@@ -149,3 +149,29 @@ fn check_config_parses_the_profiles() {
         "profile file and line named: {err}"
     );
 }
+
+#[test]
+fn virtual_rig_names_the_flag_and_the_allowed_values_of_a_bad_fault() {
+    for (bad, what) in [
+        ("loud:yaw@1", "unknown fault kind"),
+        ("silent:wheel@1", "unknown drive"),
+        ("corrupt:yaw", "no @T"),
+        ("silent:yaw@1#0", "#N counts tests from 1"),
+    ] {
+        let (code, out, err) = rig(&["virtual-rig", "--iface", "vcan0", "--fault", bad]);
+        assert_eq!(code, 2, "{bad}: {out}{err}");
+        assert!(err.contains("--fault"), "{bad}: the flag named: {err}");
+        assert!(err.contains(what), "{bad}: {what}? {err}");
+        assert!(
+            err.contains("allowed: silent:DRIVE@T, emcy:DRIVE:CODE@T, corrupt:DRIVE@T")
+                && err.contains("vertical_left, vertical_right, lateral, yaw, traction"),
+            "{bad}: the allowed values: {err}"
+        );
+    }
+    let (code, _, err) = rig(&["virtual-rig", "--tests", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--tests") && err.contains("allowed: 1 or more"),
+        "{err}"
+    );
+}

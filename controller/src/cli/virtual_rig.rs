@@ -25,12 +25,16 @@ pub struct VirtualRigArgs {
     #[arg(long = "iface")]
     pub ifaces: Vec<String>,
     /// Inject a fault (repeatable): silent:DRIVE@T, emcy:DRIVE:CODE@T, corrupt:DRIVE@T,
-    /// no-heartbeat:DRIVE@T; T in s from the NMT start, DRIVE a key of [backend.can.drives].
+    /// no-heartbeat:DRIVE@T; T in s from the NMT start, DRIVE a key of [backend.can.drives];
+    /// ending in #N: in the Nth test only (from 1), else in every test.
     #[arg(long = "fault")]
     pub faults: Vec<Fault>,
-    /// Exit once a test has ended (the drives were started and then stopped by NMT).
-    #[arg(long)]
+    /// Exit once a test has ended (the drives were started and then stopped by NMT): --tests 1.
+    #[arg(long, conflicts_with = "tests")]
     pub once: bool,
+    /// Exit once this many tests have ended.
+    #[arg(long)]
+    pub tests: Option<u32>,
     /// Exit after this long, s.
     #[arg(long)]
     pub duration_s: Option<f64>,
@@ -91,6 +95,11 @@ pub fn run(args: &VirtualRigArgs, out: &mut dyn Write, err: &mut dyn Write) -> i
         );
         return EXIT_BAD_INPUT;
     }
+    if args.tests == Some(0) {
+        let _ = writeln!(err, "--tests: 0 tests (allowed: 1 or more)");
+        return EXIT_BAD_INPUT;
+    }
+    let end_after = if args.once { Some(1) } else { args.tests };
     let Some(can) = rig.config.backend.can.as_mut() else {
         let _ = writeln!(
             err,
@@ -159,6 +168,7 @@ pub fn run(args: &VirtualRigArgs, out: &mut dyn Write, err: &mut dyn Write) -> i
     vr.boot(now_ns(), &mut tx);
     flush(&mut tx, &ports);
     let mut was_running = false;
+    let mut ended = 0u32;
     let mut failure = None;
     while !stop.load(Ordering::Relaxed) {
         if let Some(d) = args.duration_s
@@ -191,10 +201,13 @@ pub fn run(args: &VirtualRigArgs, out: &mut dyn Write, err: &mut dyn Write) -> i
         let running = rig_config::rig::Drive::ALL
             .iter()
             .any(|&d| vr.state(d) == rig_io::can::codec::NmtState::Operational);
-        if args.once && was_running && !running {
-            break;
+        if was_running && !running {
+            ended += 1;
+            if end_after.is_some_and(|n| ended >= n) {
+                break;
+            }
         }
-        was_running |= running;
+        was_running = running;
     }
     let s = *vr.stats();
     let _ = writeln!(
