@@ -18,7 +18,9 @@
 #   RIG_VCAN_MEM=MIB               guest memory (default 1024)
 #   RIG_VCAN_VERBOSE=1             show the guest's kernel console on stderr after the run
 # The command runs with RIG_VCAN=1 (tests that need vcan0 only run when it is set), RIG_VCAN_IFACES
-# ("vcan0 vcan1") and RUST_BACKTRACE=1.
+# ("vcan0 vcan1"), RUST_BACKTRACE=1, can-utils (candump) on PATH and PYTHONPATH with Python
+# cantools, the independent decoder of captures (pip-installed once into target/vcan-py; the
+# host's python3 runs it, in the VM too).
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -67,7 +69,35 @@ native_setup() {
 }
 
 run_native() {
-    (cd "$repo" && RIG_VCAN=1 RIG_VCAN_IFACES="$ifaces" RUST_BACKTRACE=1 "$@")
+    command -v candump >/dev/null || die "no candump on PATH: install can-utils"
+    (cd "$repo" && RIG_VCAN=1 RIG_VCAN_IFACES="$ifaces" RUST_BACKTRACE=1 \
+        PYTHONPATH="$py${PYTHONPATH:+:$PYTHONPATH}" "$@")
+}
+
+# ---------------------------------------------------------------------------------------------
+# Python cantools, the capture's independent decoder: PyPI's, with its dependencies, into a
+# private folder (nothing installed on the system; Debian bookworm has no python3-cantools).
+
+py=$repo/target/vcan-py
+cantools_req="cantools==45.1.0"
+
+prepare_python() {
+    local t0
+    command -v python3 >/dev/null || die "no python3 (needed to decode the CAN capture with cantools)"
+    if [ -f "$py/complete" ] && [ "$(cat "$py/complete")" = "$cantools_req" ]; then
+        return 0
+    fi
+    t0=$(now)
+    rm -rf "$py"
+    mkdir -p "$py"
+    python3 -m pip install --quiet --disable-pip-version-check --target "$py" \
+        "$cantools_req" >"$repo/target/vcan-py.log" 2>&1 ||
+        die "pip install $cantools_req into target/vcan-py failed:
+$(cat "$repo/target/vcan-py.log")"
+    PYTHONPATH=$py python3 -c 'import cantools' ||
+        die "cantools installed into $py does not import"
+    echo "$cantools_req" >"$py/complete"
+    echo "vcan-timing: cantools $(elapsed "$t0") s" >&2
 }
 
 # ---------------------------------------------------------------------------------------------
@@ -262,6 +292,7 @@ run_vm() {
         echo "cd $(printf '%q' "$repo") || exit 125"
         echo "export PATH=$(printf '%q' "$root/usr/bin:$PATH")"
         echo "export RIG_VCAN=1 RIG_VCAN_IFACES=$(printf '%q' "$ifaces") RUST_BACKTRACE=\${RUST_BACKTRACE:-1}"
+        echo "export PYTHONPATH=$(printf '%q' "$py${PYTHONPATH:+:$PYTHONPATH}")"
         for v in HOME USER LANG TERM CARGO_HOME RUSTUP_HOME RUST_LOG RUST_BACKTRACE CARGO_TARGET_DIR; do
             [ -n "${!v:-}" ] && echo "export $v=$(printf '%q' "${!v}")"
         done
@@ -373,6 +404,7 @@ main() {
         cmd=(bash "$here/run.sh" --run-binaries "${exes[@]}")
     fi
 
+    prepare_python
     local rc=0
     if [ "$native" = 1 ]; then
         say "the host kernel has vcan: running natively"
