@@ -485,9 +485,9 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     let dir = tempfile::tempdir().expect("tmp");
     let faults = [
         "emcy:lateral:0xFF01@0#2",
-        "silent:vertical_left@0.1#3",
+        "silent:vertical_left@1#3",
         "no-heartbeat:differential@0.1#4",
-        "corrupt:vertical_right@0.1#5",
+        "corrupt:vertical_right@1#5",
     ];
     let t0 = Instant::now();
     let vr = start_virtual_rig(&ifaces, &faults, 5);
@@ -596,7 +596,12 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     });
     let lost = *lost;
     let begun = run.stopped_in_order("watchdog: feedback not fresh", &lost);
-    assert!(run.missing(Drive::VerticalLeft) >= limit, "{}", run.summary);
+    let ticks = run.summary["ticks"].as_u64().expect("ticks");
+    assert!(
+        (limit..ticks).contains(&run.missing(Drive::VerticalLeft)),
+        "missing for the limit at least, answering before 1 s: {}",
+        run.summary
+    );
     for d in Drive::ALL.into_iter().filter(|&d| d != Drive::VerticalLeft) {
         assert_eq!(run.missing(d), 0, "{}: {}", d.name(), run.summary);
     }
@@ -631,7 +636,7 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     // 5. Corrupt feedback from then on: every frame counted as wrong length and ignored, the
     // feedback lost after `feedback_missing_cycles`, the watchdog's stop.
     eprintln!(
-        "== {:.1} s: 5: the vertical_right drive's feedback is one byte short from 0.1 s",
+        "== {:.1} s: 5: the vertical_right drive's feedback is one byte short from 1 s",
         t0.elapsed().as_secs_f64()
     );
     let run = run_controller(&ifaces, hb_2s, 5.0, &dir.path().join("corrupt.mcap"));
@@ -643,7 +648,12 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     let wrong = run.summary["can"]["rx_wrong_length"]
         .as_u64()
         .expect("count");
-    assert!(wrong >= limit, "{}", run.summary);
+    let ticks = run.summary["ticks"].as_u64().expect("ticks");
+    assert!(
+        (limit..ticks).contains(&wrong),
+        "corrupt for the limit at least, fine before 1 s: {}",
+        run.summary
+    );
     assert_eq!(
         run.missing(Drive::VerticalRight),
         wrong,
