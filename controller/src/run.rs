@@ -416,7 +416,16 @@ impl<B: Backend> Tick for RunTick<'_, B> {
             match e {
                 Event::Threshold(x) if x.severity == Severity::Warning => self.warnings += 1,
                 Event::Threshold(_) => self.alarms += 1,
-                Event::StopBegun(c) if self.stop_cause.is_none() => self.stop_cause = Some(*c),
+                Event::StopBegun(c) => {
+                    // Thresholds and backend faults count at their own event; the watchdog and
+                    // the overruns have only this one.
+                    if matches!(c, StopCause::Watchdog | StopCause::Overrun) {
+                        self.alarms += 1;
+                    }
+                    if self.stop_cause.is_none() {
+                        self.stop_cause = Some(*c);
+                    }
+                }
                 _ => {}
             }
             self.log

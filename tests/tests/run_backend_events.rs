@@ -115,3 +115,52 @@ fn backend_events_are_logged_at_their_tick_before_the_stop_and_at_the_end() {
         .tick;
     assert_eq!(ev.last().map(|e| e.tick), Some(last_record + 1));
 }
+
+/// Fresh measurements until tick `stale_from`, then none (a drive that went quiet).
+struct GoesQuiet {
+    k: u64,
+    time: f64,
+    stale_from: u64,
+}
+
+impl Backend for GoesQuiet {
+    fn exchange(&mut self, _: &Commands, dt: f64) -> Result<Measurements, BackendError> {
+        let k = self.k;
+        self.k += 1;
+        if k >= self.stale_from {
+            return Err(BackendError::Stale);
+        }
+        self.time += dt;
+        Ok(Measurements {
+            time: self.time,
+            ..Measurements::default()
+        })
+    }
+}
+
+/// Feedback that stops coming trips the watchdog: the controlled stop, and the summary counts
+/// it as an alarm like every other cause of an unplanned stop.
+#[test]
+fn a_watchdog_stop_is_an_alarm_in_the_summary() {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let test = rig_config::load_test(&rig_config::default_test_path()).expect("shipped test");
+    let mut backend = GoesQuiet {
+        k: 0,
+        time: 0.0,
+        stale_from: 200,
+    };
+    let opts = RunOptions {
+        batch: true,
+        duration_s: Some(3.0),
+        log: None,
+        stdin_commands: false,
+        socket: None,
+        scripted: Vec::new(),
+    };
+    let summary = run(&rig, &test, &mut backend, "quiet", &opts).expect("run");
+    assert_eq!(
+        summary.stop_cause.as_deref(),
+        Some("watchdog: feedback not fresh")
+    );
+    assert_eq!(summary.alarms, 1, "{}", summary.to_text());
+}

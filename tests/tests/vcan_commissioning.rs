@@ -596,6 +596,7 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     });
     let lost = *lost;
     let begun = run.stopped_in_order("watchdog: feedback not fresh", &lost);
+    assert_eq!(run.summary["alarms"], 1, "the watchdog's stop is an alarm");
     let ticks = run.summary["ticks"].as_u64().expect("ticks");
     assert!(
         (limit..ticks).contains(&run.missing(Drive::VerticalLeft)),
@@ -645,6 +646,7 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
         pdo: 0,
     });
     run.stopped_in_order("watchdog: feedback not fresh", &lost);
+    assert_eq!(run.summary["alarms"], 1, "the watchdog's stop is an alarm");
     let wrong = run.summary["can"]["rx_wrong_length"]
         .as_u64()
         .expect("count");
