@@ -35,8 +35,9 @@ pub use writer::{
 
 use std::path::PathBuf;
 
-/// The log format written in the metadata, bumped when a channel or field changes meaning.
-pub const FORMAT: &str = "rig-log/1";
+/// The log format written in the metadata, bumped when a channel, a field or an event kind is
+/// added or changes meaning. 2: the `backend` event kind (what the drives' bus reported).
+pub const FORMAT: &str = "rig-log/2";
 
 /// What can go wrong writing or reading a log.
 #[derive(Debug, thiserror::Error)]
