@@ -142,6 +142,7 @@ pub enum ControllerError {
     MissingTable(Mode, &'static str),
 }
 
+#[derive(Clone)]
 enum Source {
     /// Set-up and manual: targets set by the operator (rate-limited by the supervisor).
     Targets(References),
@@ -155,7 +156,8 @@ const STOP_FORCE_TOL: f64 = 1.0e3;
 const STOP_YAW_TOL: f64 = 1.0e-4;
 const STOP_SPEED_TOL: f64 = 0.05;
 
-/// The controller of one run.
+/// The controller of one run. A clone continues exactly as the original would.
+#[derive(Clone)]
 pub struct Controller {
     dt: f64,
     regs: [Pi; 6],
@@ -208,6 +210,18 @@ impl Controller {
         };
         ctl.enter_mode(t.test.mode, 0.0)?;
         Ok(ctl)
+    }
+
+    /// Replaces the time history the test plays, as of the next tick (same mode, same clock):
+    /// a batch run continued from a clone with references that differ only after the clone was
+    /// taken (the correction engine's iterations). The new history's samples before now should
+    /// equal the old ones, or the run continues as no single run of either file would.
+    pub fn replace_time_history(&mut self, th: &rig_config::time_history::TimeHistory) {
+        let player = TimeHistoryPlayer::new(th);
+        if let Source::TimeHistory(p) = &mut self.source {
+            *p = player.clone();
+        }
+        self.time_history = Some(player);
     }
 
     /// Control period, s.

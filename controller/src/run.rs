@@ -284,14 +284,43 @@ fn log_event(e: &Event, t: f64, k: u64, mode: Mode) -> LogEvent {
     LogEvent::new(t, k, kind, code, a, b, text.as_str())
 }
 
-/// What the tick needs, all made before the loop starts.
-struct RunTick<'a, B: Backend> {
-    ctl: &'a mut Controller,
-    backend: &'a mut B,
-    log: &'a LogProducer,
-    queue: &'a CommandQueue,
+/// Where the tick's records and events go: the run's MCAP log, or memory in a batch virtual
+/// test (the correction engine's [`BatchRun`]). The tick is the same either way.
+pub trait RecordSink {
+    fn record(&mut self, record: Record);
+    fn event(&mut self, event: LogEvent);
+}
+
+/// The log's queues; batch runs wait for the writer instead of dropping (no deadline).
+struct LogSink<'a> {
+    producer: &'a LogProducer,
+    batch: bool,
+}
+
+impl RecordSink for LogSink<'_> {
+    fn record(&mut self, record: Record) {
+        if self.batch {
+            self.producer.push_wait(record);
+        } else {
+            self.producer.push(record);
+        }
+    }
+
+    fn event(&mut self, event: LogEvent) {
+        self.producer.push_event(event);
+    }
+}
+
+/// What a sink that wants nothing gets: nothing (a batch run's preparation).
+impl RecordSink for () {
+    fn record(&mut self, _: Record) {}
+    fn event(&mut self, _: LogEvent) {}
+}
+
+/// What the tick carries from one tick to the next besides the controller and the backend.
+#[derive(Debug, Clone)]
+struct Tally {
     y: Measurements,
-    end_k: u64,
     sq: [f64; 6],
     max: [f64; 6],
     n: u64,
@@ -302,17 +331,44 @@ struct RunTick<'a, B: Backend> {
     backend_faulted: bool,
     /// Ticks to log after the run reached a final state (so the end is in the log).
     tail: u32,
-    /// Scripted commands sorted by time, and the next one to give.
-    scripted: &'a [(f64, Request)],
+    /// The next scripted command to give.
     next_scripted: usize,
-    /// Batch runs wait for the logger instead of dropping (the loop has no deadline).
-    batch: bool,
 }
 
-impl<B: Backend> Tick for RunTick<'_, B> {
+impl Tally {
+    fn new() -> Tally {
+        Tally {
+            y: Measurements::default(),
+            sq: [0.0; 6],
+            max: [0.0; 6],
+            n: 0,
+            warnings: 0,
+            alarms: 0,
+            stop_cause: None,
+            backend_faulted: false,
+            tail: 10,
+            next_scripted: 0,
+        }
+    }
+}
+
+/// What the tick needs, all made before the loop starts.
+struct RunTick<'a, B: Backend, S: RecordSink> {
+    ctl: &'a mut Controller,
+    backend: &'a mut B,
+    sink: &'a mut S,
+    queue: &'a CommandQueue,
+    end_k: u64,
+    tally: &'a mut Tally,
+    /// Scripted commands sorted by time.
+    scripted: &'a [(f64, Request)],
+}
+
+impl<B: Backend, S: RecordSink> Tick for RunTick<'_, B, S> {
     fn tick(&mut self, info: &TickInfo) -> ControlFlow<()> {
         let queue = self.queue;
-        let (scripted, mut next) = (self.scripted, self.next_scripted);
+        let tally = &mut *self.tally;
+        let (scripted, mut next) = (self.scripted, tally.next_scripted);
         let t = info.t;
         let mut requests = std::iter::from_fn(|| {
             if let Some((at, r)) = scripted.get(next)
@@ -325,65 +381,166 @@ impl<B: Backend> Tick for RunTick<'_, B> {
         });
         let mut out = self
             .ctl
-            .tick(info.t, &self.y, &mut requests, info.overrun_alarm);
-        self.next_scripted = next;
+            .tick(info.t, &tally.y, &mut requests, info.overrun_alarm);
+        tally.next_scripted = next;
 
         let dt = self.ctl.dt();
         match self.backend.exchange(&out.commands, dt) {
-            Ok(y) => self.y = y,
+            Ok(y) => tally.y = y,
             // Stale feedback is the watchdog's (the measurements' time stands still).
             Err(BackendError::Stale) => {}
             Err(BackendError::Fault(what)) => {
-                if !self.backend_faulted {
-                    self.backend_faulted = true;
-                    self.alarms += 1;
+                if !tally.backend_faulted {
+                    tally.backend_faulted = true;
+                    tally.alarms += 1;
                 }
                 self.ctl.backend_fault(what, &mut out);
             }
         }
-        let fb = feedback(&self.y);
+        let fb = feedback(&tally.y);
         for (c, (r, y)) in out.references.iter().zip(fb).enumerate() {
             let e = (r - y).abs();
-            self.sq[c] += e * e;
-            self.max[c] = self.max[c].max(e);
+            tally.sq[c] += e * e;
+            tally.max[c] = tally.max[c].max(e);
         }
-        self.n += 1;
-        let record = Record {
+        tally.n += 1;
+        self.sink.record(Record {
             time: info.t,
             tick: info.k,
             references: out.references,
             commands: out.commands,
-            feedback: self.y,
+            feedback: tally.y,
             state: log_state(out.state, self.ctl.mode()),
             wake_latency_ns: info.wake_latency_ns,
             compute_ns: info.last_compute_ns,
-        };
-        if self.batch {
-            self.log.push_wait(record);
-        } else {
-            self.log.push(record);
-        }
+        });
         for e in out.events.iter().flatten() {
             match e {
-                Event::Threshold(x) if x.severity == Severity::Warning => self.warnings += 1,
-                Event::Threshold(_) => self.alarms += 1,
-                Event::StopBegun(c) if self.stop_cause.is_none() => self.stop_cause = Some(*c),
+                Event::Threshold(x) if x.severity == Severity::Warning => tally.warnings += 1,
+                Event::Threshold(_) => tally.alarms += 1,
+                Event::StopBegun(c) if tally.stop_cause.is_none() => tally.stop_cause = Some(*c),
                 _ => {}
             }
-            self.log
-                .push_event(log_event(e, info.t, info.k, self.ctl.mode()));
+            self.sink
+                .event(log_event(e, info.t, info.k, self.ctl.mode()));
         }
         if out.state.is_final() {
-            if self.tail == 0 {
+            if tally.tail == 0 {
                 return ControlFlow::Break(());
             }
-            self.tail -= 1;
+            tally.tail -= 1;
         }
         if info.k + 1 >= self.end_k {
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
     }
+}
+
+/// A batch run held in memory (thesis 5.5: the virtual test in batch mode): the controller, the
+/// backend and what the tick carries, run tick by tick on the injected clock with the records
+/// going to a [`RecordSink`] instead of the log. It is the tick of [`run`]; a clone taken between
+/// two ticks continues exactly as the original would (the correction engine runs a test's
+/// preparation once and each iteration's curve from a clone).
+#[derive(Clone)]
+pub struct BatchRun<B> {
+    ctl: Controller,
+    backend: B,
+    tally: Tally,
+    /// The next tick's index.
+    next_k: u64,
+    end_k: u64,
+    period: Duration,
+    ended: bool,
+}
+
+impl<B: Backend> BatchRun<B> {
+    /// A batch run of `test` on `backend` for `duration_s` (default as [`run`]'s), before its
+    /// first tick.
+    pub fn new(
+        rig: &LoadedRig,
+        test: &LoadedTest,
+        backend: B,
+        duration_s: Option<f64>,
+    ) -> Result<BatchRun<B>, RunError> {
+        let ctl = Controller::new(rig, test)?;
+        let end_k = end_tick(&ctl, test, duration_s);
+        Ok(BatchRun {
+            period: Duration::from_secs_f64(ctl.dt()),
+            ctl,
+            backend,
+            tally: Tally::new(),
+            next_k: 0,
+            end_k,
+            ended: false,
+        })
+    }
+
+    /// Runs the ticks before tick `k` (at most to the run's end), each record to `sink`;
+    /// returns whether the run has ended.
+    pub fn run_to_tick(&mut self, k: u64, sink: &mut impl RecordSink) -> bool {
+        let to = k.min(self.end_k);
+        if self.ended || to <= self.next_k {
+            return self.ended || self.next_k >= self.end_k;
+        }
+        let queue = operator::command_queue();
+        let mut tick = RunTick {
+            ctl: &mut self.ctl,
+            backend: &mut self.backend,
+            sink,
+            queue: &queue,
+            end_k: self.end_k,
+            tally: &mut self.tally,
+            scripted: &[],
+        };
+        let report = rt::run_batch_range(&mut tick, self.period, self.next_k..to);
+        self.next_k += report.ticks;
+        self.ended = report.stopped_by == rt::StopReason::TickBreak;
+        self.ended || self.next_k >= self.end_k
+    }
+
+    /// Runs to the end (the test's references plus the stop, or `duration_s`).
+    pub fn run_to_end(&mut self, sink: &mut impl RecordSink) {
+        self.run_to_tick(self.end_k, sink);
+    }
+
+    /// Index of the next tick (its time is `k dt`).
+    pub fn next_tick(&self) -> u64 {
+        self.next_k
+    }
+
+    /// The tick index at controller time `t` (the first tick at or after it).
+    pub fn tick_at(&self, t: f64) -> u64 {
+        (t / self.ctl.dt() - 1e-9).ceil().max(0.0) as u64
+    }
+
+    pub fn controller(&self) -> &Controller {
+        &self.ctl
+    }
+
+    /// The controller, e.g. to give it the rest of a time history
+    /// ([`Controller::replace_time_history`]).
+    pub fn controller_mut(&mut self) -> &mut Controller {
+        &mut self.ctl
+    }
+
+    pub fn backend(&self) -> &B {
+        &self.backend
+    }
+
+    /// Why the controlled stop began, if it did.
+    pub fn stop_cause(&self) -> Option<String> {
+        self.tally.stop_cause.map(|c| cause_name(c).to_string())
+    }
+}
+
+/// The index one past the last tick of a run of `duration_s` (default: the test file's
+/// duration, else the references plus time for a controlled stop).
+fn end_tick(ctl: &Controller, test: &LoadedTest, duration_s: Option<f64>) -> u64 {
+    let duration = duration_s
+        .or(test.config.test.duration_s)
+        .unwrap_or_else(|| ctl.test_duration().map_or(3600.0, |d| d + 60.0));
+    (duration / ctl.dt()).round().max(1.0) as u64
 }
 
 /// Runs the test on `backend` and returns the summary. The log is finished whatever happens
@@ -405,12 +562,7 @@ pub fn run<B: Backend + Send>(
     };
     let mut ctl = Controller::new(rig, test)?;
     let dt = ctl.dt();
-    // Default length: the test's references plus time for a controlled stop.
-    let duration = opts
-        .duration_s
-        .or(test.config.test.duration_s)
-        .unwrap_or_else(|| ctl.test_duration().map_or(3600.0, |d| d + 60.0));
-    let end_k = (duration / dt).round().max(1.0) as u64;
+    let end_k = end_tick(&ctl, test, opts.duration_s);
 
     let log_path = opts
         .log
@@ -468,24 +620,19 @@ pub fn run<B: Backend + Send>(
         }
     }
 
+    let mut tally = Tally::new();
+    let mut sink = LogSink {
+        producer: &producer,
+        batch: opts.batch,
+    };
     let mut tick = RunTick {
         ctl: &mut ctl,
         backend,
-        log: &producer,
+        sink: &mut sink,
         queue: &queue,
-        y: Measurements::default(),
         end_k,
-        sq: [0.0; 6],
-        max: [0.0; 6],
-        n: 0,
-        warnings: 0,
-        alarms: 0,
-        stop_cause: None,
-        backend_faulted: false,
-        tail: 10,
+        tally: &mut tally,
         scripted: &scripted,
-        next_scripted: 0,
-        batch: opts.batch,
     };
     let period = Duration::from_secs_f64(dt);
     let report: Result<LoopReport, rt::RtError> = match signal_opts {
@@ -499,14 +646,15 @@ pub fn run<B: Backend + Send>(
             },
         ),
     };
-    let (sq, max, n, warnings, alarms, stop_cause) = (
-        tick.sq,
-        tick.max,
-        tick.n,
-        tick.warnings,
-        tick.alarms,
-        tick.stop_cause,
-    );
+    let Tally {
+        sq,
+        max,
+        n,
+        warnings,
+        alarms,
+        stop_cause,
+        ..
+    } = tally;
     if let Some(s) = socket {
         s.shutdown();
     }

@@ -270,17 +270,29 @@ pub fn run_realtime<T: Tick + Send + ?Sized>(
 /// batch run is repeatable to the bit). The report's compute times are measured on the monotonic
 /// clock, for the summary only; the tick never sees them.
 pub fn run_batch<T: Tick + ?Sized>(tick: &mut T, period: Duration, max_ticks: u64) -> LoopReport {
+    run_batch_range(tick, period, 0..max_ticks)
+}
+
+/// As [`run_batch`], ticks `ks` only (a batch run continued from tick `ks.start`, e.g. from a
+/// clone of its state: the ticks see the same `TickInfo` as in one run from 0). The report
+/// counts the ticks run.
+pub fn run_batch_range<T: Tick + ?Sized>(
+    tick: &mut T,
+    period: Duration,
+    ks: std::ops::Range<u64>,
+) -> LoopReport {
     let period_ns = (period.as_nanos() as u64).max(1);
     let mut stats = CycleStats::new();
     let mut clock = MonotonicClock;
     stats.stopped_by = StopReason::MaxTicks;
-    for k in 0..max_ticks {
+    let first = ks.start;
+    for k in ks {
         let info = batch_info(k, period_ns);
         let start = clock.now_ns();
         let flow = tick.tick(&info);
         stats.compute.record(clock.now_ns().saturating_sub(start));
         stats.wake_latency.record(0);
-        stats.ticks = k + 1;
+        stats.ticks = k + 1 - first;
         if flow.is_break() {
             stats.stopped_by = StopReason::TickBreak;
             break;
