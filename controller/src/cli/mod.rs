@@ -6,6 +6,8 @@ mod bench_loop;
 mod check_config;
 mod contact;
 mod contact_png;
+mod correct;
+mod correction_png;
 mod fonts;
 mod log;
 mod run_cmd;
@@ -67,6 +69,11 @@ enum Command {
     /// Simulate a case of Table 6.1 on track and write the correction engine's targets (contact
     /// forces on both wheels, angle of attack) as CSV.
     Targets(targets::TargetsArgs),
+    /// Correct the physical-based references of a case of Table 6.1 (or many, in parallel, or
+    /// targets from a CSV) by the partial or optimal method of thesis chapter 6 in batch virtual
+    /// tests; write them as a time-history test, a PNG and a JSON report; --fit the deviation
+    /// estimate (6.6)-(6.8) on a no-correction sweep.
+    Correct(Box<correct::CorrectArgs>),
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -114,5 +121,6 @@ where
         Command::Log(args) => log::run(&args, out, err),
         Command::VirtualRig(args) => virtual_rig::run(&args, out, err),
         Command::Targets(args) => targets::run(&args, out, err),
+        Command::Correct(args) => correct::run(&args, out, err),
     }
 }

@@ -28,13 +28,20 @@
 //! `t + offset` ([`References::offset`]).
 
 use super::targets::{Component, Targets};
-use rig_config::{Channel, LoadedRig};
+use crate::reference::apply_correction;
+use rig_config::diag::Diagnostics;
+use rig_config::test_file::{CorrectionFactors, Mode, TestConfig, TestInfo, TimeHistoryRef};
+use rig_config::time_history::TimeHistory;
+use rig_config::{Channel, LoadedRig, LoadedTest};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// Fraction of the rig file's rate limit the preparation ramps use.
 pub const PREP_RATE_FRACTION: f64 = 0.8;
+
+/// The name the in-memory time history goes by in messages.
+const IN_MEMORY_CSV: &str = "references.csv";
 
 /// Hold between the end of the preparation ramps and the first target sample, s.
 pub const PREP_HOLD_S: f64 = 1.0;
@@ -45,6 +52,8 @@ pub enum ReferencesError {
     TooShort(usize),
     #[error("rig file: {what} = {value} must be positive and finite")]
     Rig { what: &'static str, value: f64 },
+    #[error("references do not read back as a time history: {0}")]
+    Parse(Diagnostics),
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -66,6 +75,9 @@ pub struct References {
     pub first_target: usize,
     /// Whether the speed difference is driven (the rig has a differential gear).
     pub differential: bool,
+    /// Index in `time` from which correction factors apply in full ([`References::corrected`]):
+    /// the first target sample off the leading tangent (`first_target` if there is none).
+    pub full_factors_from: usize,
 }
 
 /// What the balance needs of the rig file.
@@ -191,12 +203,19 @@ pub fn physical_based(rig: &LoadedRig, targets: &Targets) -> Result<References, 
     }
     t += PREP_HOLD_S;
     let offset = t - targets.time[0];
+    let tangent = targets
+        .curvature
+        .iter()
+        .take_while(|k| **k == 0.0)
+        .count()
+        .min(targets.len() - 1);
     let mut r = References {
         time: Vec::with_capacity(knots.len() + targets.len()),
         values: std::array::from_fn(|_| Vec::with_capacity(knots.len() + targets.len())),
         offset,
         first_target: knots.len(),
         differential,
+        full_factors_from: knots.len() + tangent,
     };
     for (t, v) in knots {
         r.time.push(t);
@@ -215,6 +234,82 @@ pub fn physical_based(rig: &LoadedRig, targets: &Targets) -> Result<References, 
 }
 
 impl References {
+    /// R_{i,j}(t) = R_{i,1}(t) F_i (6.2), F_i the product of the factors of all iterations so far
+    /// (`f`), applied to the target part of the references ([`crate::reference::apply_correction`]:
+    /// vertical left/right, lateral, yaw, speed difference; the roller speed is not corrected).
+    ///
+    /// The preparation does not depend on `f` (it ends on the first references' values, so it
+    /// is run once for all iterations), and the factors are faded in linearly over the targets'
+    /// leading tangent, from 1 at the first target sample to `f` at [`Self::full_factors_from`];
+    /// from there on, and so over the whole averaging window of (6.1), the references are exactly
+    /// R_{i,1} F_i. Targets without a leading tangent get `f` from their first sample (a step
+    /// that the supervisor's rate limits shape).
+    pub fn corrected(&self, f: &CorrectionFactors) -> References {
+        let mut r = self.clone();
+        let (a, b) = (self.first_target, self.full_factors_from);
+        let (ta, tb) = (self.time[a], self.time[b]);
+        let lerp = |x: f64, w: f64| 1.0 + (x - 1.0) * w;
+        for n in a..self.time.len() {
+            let w = if n >= b || tb <= ta {
+                1.0
+            } else {
+                (self.time[n] - ta) / (tb - ta)
+            };
+            let fw = CorrectionFactors {
+                vertical_left: lerp(f.vertical_left, w),
+                vertical_right: lerp(f.vertical_right, w),
+                lateral: lerp(f.lateral, w),
+                yaw: lerp(f.yaw, w),
+                differential: lerp(f.differential, w),
+            };
+            let mut row: [f64; 6] = std::array::from_fn(|c| self.values[c][n]);
+            apply_correction(&mut row, &fw);
+            for (col, v) in r.values.iter_mut().zip(row) {
+                col[n] = v;
+            }
+        }
+        r
+    }
+
+    /// The time history a test file written by [`Self::write_test`] replays, read through the
+    /// same CSV parser from the same text (so the numbers are the file's to the bit).
+    pub fn time_history(&self) -> Result<TimeHistory, ReferencesError> {
+        let names: Vec<String> = self
+            .channels()
+            .iter()
+            .map(|c| c.name().to_string())
+            .collect();
+        rig_config::time_history::parse(Path::new(IN_MEMORY_CSV), &self.to_csv(), &names)
+            .map_err(ReferencesError::Parse)
+    }
+
+    /// The test of [`Self::write_test`] in memory (no file is written or read), for batch
+    /// virtual tests.
+    pub fn test(&self, name: &str) -> Result<LoadedTest, ReferencesError> {
+        let th = self.time_history()?;
+        let config = TestConfig {
+            test: TestInfo {
+                name: name.to_string(),
+                mode: Mode::TimeHistory,
+                duration_s: None,
+                log: None,
+            },
+            correction: CorrectionFactors::default(),
+            sequence: None,
+            time_history: Some(TimeHistoryRef {
+                file: PathBuf::from(IN_MEMORY_CSV),
+                channels: th.channels.iter().map(|c| c.name().to_string()).collect(),
+            }),
+            setup: None,
+        };
+        Ok(LoadedTest {
+            path: PathBuf::from("references.toml"),
+            text: self.to_toml(name, IN_MEMORY_CSV, ""),
+            config,
+            time_history: Some(th),
+        })
+    }
+
     /// The channels the time-history file carries (the speed difference only with the
     /// differential gear).
     pub fn channels(&self) -> Vec<Channel> {
@@ -243,18 +338,23 @@ impl References {
         s
     }
 
-    /// The test file (TOML) that replays `csv_name` (relative to the test file) in mode 4.
-    pub fn to_toml(&self, name: &str, csv_name: &str) -> String {
+    /// The test file (TOML) that replays `csv_name` (relative to the test file) in mode 4;
+    /// `comment` (lines) goes into its header.
+    pub fn to_toml(&self, name: &str, csv_name: &str, comment: &str) -> String {
         let chs: Vec<String> = self
             .channels()
             .iter()
             .map(|c| format!("\"{}\"", c.name()))
             .collect();
         let esc = |s: &str| s.replace('\\', "\\\\").replace('"', "\\\"");
+        let mut head = String::new();
+        for line in comment.lines() {
+            let _ = writeln!(head, "# {line}");
+        }
         format!(
-            "# Physical-based references (thesis 5.4.1) written by the correction engine.\n\
-             # Target time t is rig time t + {offset:e} s; preparation before it.\n\
-             [test]\nname = \"{}\"\nmode = \"time_history\"\n\n[time_history]\n\
+            "# References by the physical-based method (thesis 5.4.1), written by the correction \
+             engine.\n# Target time t is rig time t + {offset:e} s; preparation before it.\n\
+             {head}[test]\nname = \"{}\"\nmode = \"time_history\"\n\n[time_history]\n\
              file = \"{}\"\nchannels = [{}]\n",
             esc(name),
             esc(csv_name),
@@ -264,7 +364,12 @@ impl References {
     }
 
     /// Writes `<path>` (TOML) and the CSV beside it (same stem, `.csv`); returns the CSV path.
-    pub fn write_test(&self, path: &Path, name: &str) -> Result<PathBuf, ReferencesError> {
+    pub fn write_test(
+        &self,
+        path: &Path,
+        name: &str,
+        comment: &str,
+    ) -> Result<PathBuf, ReferencesError> {
         let csv = path.with_extension("csv");
         let csv_name = csv.file_name().map_or_else(
             || "references.csv".into(),
@@ -277,7 +382,77 @@ impl References {
             })
         };
         w(&csv, self.to_csv())?;
-        w(path, self.to_toml(name, &csv_name))?;
+        w(path, self.to_toml(name, &csv_name, comment))?;
         Ok(csv)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two preparation knots, then targets at 10..15 s of which 10..12 s are the leading tangent.
+    fn refs() -> References {
+        let time = vec![0.0, 5.0, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0];
+        References {
+            values: std::array::from_fn(|c| {
+                time.iter().map(|t| (c as f64 + 1.0) * (1.0 + t)).collect()
+            }),
+            time,
+            offset: 10.0,
+            first_target: 2,
+            differential: true,
+            full_factors_from: 4,
+        }
+    }
+
+    /// (6.2) on the target part: the preparation and the first target sample untouched, the
+    /// factors faded in linearly over the leading tangent, R_1 F_i exactly from there on, the
+    /// roller speed never corrected.
+    #[test]
+    fn corrected_fades_the_factors_in_over_the_leading_tangent() {
+        let r = refs();
+        let f = CorrectionFactors {
+            vertical_left: 1.1,
+            vertical_right: 0.9,
+            lateral: 2.0,
+            yaw: 0.5,
+            differential: 0.0,
+        };
+        let c = r.corrected(&f);
+        let factor = [1.1, 0.9, 2.0, 0.5, 1.0, 0.0];
+        for (ch, fc) in factor.iter().enumerate() {
+            for n in 0..=2 {
+                assert_eq!(c.values[ch][n], r.values[ch][n], "channel {ch} sample {n}");
+            }
+            // Half way through the fade: half the correction.
+            let half = 1.0 + 0.5 * (fc - 1.0);
+            assert!((c.values[ch][3] - half * r.values[ch][3]).abs() < 1e-12);
+            for n in 4..8 {
+                assert!((c.values[ch][n] - fc * r.values[ch][n]).abs() < 1e-12);
+            }
+        }
+        assert_eq!(c.time, r.time);
+        assert_eq!(c.offset, r.offset);
+    }
+
+    /// The in-memory test is what the written files hold: the same time history, bit for bit.
+    #[test]
+    fn in_memory_test_equals_the_written_files() {
+        let r = refs();
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("r.toml");
+        r.write_test(&path, "r", "a comment\nover two lines")
+            .expect("written");
+        let text = std::fs::read_to_string(&path).expect("toml");
+        assert!(text.contains("# a comment\n# over two lines\n"), "{text}");
+        let loaded = rig_config::load_test(&path).expect("loads");
+        let mem = r.test("r").expect("in memory");
+        let (a, b) = (loaded.time_history.unwrap(), mem.time_history.unwrap());
+        assert_eq!(
+            (a.channels, a.time, a.values),
+            (b.channels, b.time, b.values)
+        );
+        assert_eq!(loaded.config.test.mode, Mode::TimeHistory);
     }
 }

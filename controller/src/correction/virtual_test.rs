@@ -14,7 +14,7 @@
 
 use super::references::References;
 use super::targets::{Component, Targets};
-use crate::run::{RunError, RunOptions, Summary, run};
+use crate::run::{RecordSink, RunError, RunOptions, Summary, run};
 use rig_config::{LoadedRig, LoadedTest};
 use rig_io::log::{LogError, Record};
 use rig_plant::geometry::GeometryTable;
@@ -52,6 +52,15 @@ pub struct Response {
 }
 
 impl Response {
+    /// Empty, room for `n` ticks.
+    pub fn with_capacity(n: usize) -> Response {
+        Response {
+            time: Vec::with_capacity(n),
+            forces: std::array::from_fn(|_| Vec::with_capacity(n)),
+            wheelset_yaw: Vec::with_capacity(n),
+        }
+    }
+
     /// From the records of a run's log.
     pub fn from_records(records: &[Record]) -> Response {
         Response {
@@ -89,6 +98,20 @@ impl Response {
             angle_of_attack: like.angle_of_attack.clone(),
         }
     }
+}
+
+/// A batch run's records collected in memory ([`crate::run::BatchRun`]): what
+/// [`Response::from_records`] reads from the log, without the log.
+impl RecordSink for Response {
+    fn record(&mut self, r: Record) {
+        self.time.push(r.time);
+        for c in Component::ALL {
+            self.forces[c.index()].push(c.of(&r.feedback.contact));
+        }
+        self.wheelset_yaw.push(r.feedback.wheelset_yaw);
+    }
+
+    fn event(&mut self, _: rig_io::log::Event) {}
 }
 
 /// Delta E_k of one component (6.1).

@@ -1,0 +1,468 @@
+//! The correction methods of thesis section 6.3 on an [`Engine`]: none (the physical-based
+//! references of 5.4.1 as they are), partial correction (6.3)-(6.4) of the vertical, lateral and
+//! yaw references, and optimal correction (6.5) of all five factors by the Nelder-Mead method
+//! (the thesis uses MATLAB's `fminsearch`, the same method; here `argmin`'s).
+//!
+//! # Partial correction (6.3)-(6.4)
+//!
+//! Iteration j runs the references R_{i,1} F_i (6.2), F_i the product of the factors so far, and
+//! multiplies each F_i by
+//!
+//! `F_{i,j+1} = exp(-Delta E_i / c_i)` if `|Delta E_i| > epsilon`, else 1,
+//!
+//! which is (6.3) with `a = e`, `b = 1/e` and `c = d = c_i`. (6.3) as printed gives a factor
+//! above 1 on both branches (`a > 1` with `Delta E > 0`, and `b < 1` with `Delta E < 0`); a rig
+//! force above its target (Delta E > 0) must lower its reference, so the first branch is read as
+//! `a^(-Delta E / c)`. The c_i are the trial and error the thesis leaves to the engineer, made
+//! automatic: 100 % on the first iteration (exact if a force is proportional to its reference),
+//! then the secant `c_i = (Delta E_{i,j} - Delta E_{i,j-1}) / ln(F_{i,j} / F_{i,j-1})` of the last two
+//! iterations, kept within [`C_RANGE`] (else the previous c_i).
+//!
+//! The deviations Delta E_i that drive the four factors, with (6.4)'s reading of which actuator
+//! controls what (section 6.3.1: "only the sum of the lateral contact forces ... can be directly
+//! controlled by the lateral actuation system ... the distribution ... by adjusting the yaw
+//! angle"):
+//! * vertical left, right: Delta E_1, Delta E_2 of (6.1);
+//! * lateral: the deviation (6.1) of the sum Y_l + Y_r;
+//! * yaw: the deviation (6.1) of the difference Y_l - Y_r;
+//!
+//! the last two left alone only when both lateral deviations are within epsilon (the
+//! `max(Delta E_3, Delta E_4)` of (6.4)). It ends when |Delta E_k| <= epsilon for k = 1..4, or
+//! after [`CorrectionOptions::max_iterations`]. The differential gear's factor stays at its
+//! no-correction value: partial correction is the method for the standard rig.
+//!
+//! # Optimal correction (6.5)
+//!
+//! Nelder-Mead on J(F_1..F_5) from the thesis' start [1, 1, 1, 1, 0] (no correction, the rollers
+//! turning together), with an initial simplex of one step per factor ([`SIMPLEX_STEPS`]); on a
+//! rig without a differential gear over the first four. The first simplex's virtual tests run in
+//! parallel. It ends when J <= [`CorrectionOptions::j_target_pct`] or after
+//! [`CorrectionOptions::max_plant_runs`] virtual tests.
+
+use super::engine::{Engine, EngineError, Evaluation, NO_CORRECTION};
+use super::references::References;
+use super::targets::Component;
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use rig_config::test_file::CorrectionFactors;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The correction methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The physical-based references as they are.
+    None,
+    /// (6.3)-(6.4): vertical, lateral and yaw, until vertical and lateral are within epsilon.
+    Partial,
+    /// (6.5): J minimised over the five factors (Nelder-Mead).
+    Optimal,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::None => "none",
+            Method::Partial => "partial",
+            Method::Optimal => "optimal",
+        }
+    }
+}
+
+/// Largest |ln F_{i,j}| of one partial-correction iteration (a factor of 1.22 or 1/1.22).
+pub const MAX_LN_STEP: f64 = 0.2;
+
+/// Times a partial-correction step is halved when the supervisor stops its virtual test.
+const MAX_BACKTRACKS: usize = 4;
+
+/// Secant estimates of c_i outside this range (%) are not used.
+pub const C_RANGE: (f64, f64) = (5.0, 1000.0);
+
+/// First simplex of the optimal correction: the step of each factor from the start (vertical
+/// left, right, lateral, yaw, differential). The differential's 1 reaches the physical-based
+/// speed difference (the rails' kinematics in the curve, 5.4.1).
+pub const SIMPLEX_STEPS: [f64; 5] = [0.02, 0.02, 0.2, 0.1, 1.0];
+
+/// How a correction runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrectionOptions {
+    /// epsilon of (6.3): tolerance of the partial correction on |Delta E_k|, k = 1..4, %.
+    pub epsilon_pct: f64,
+    /// Most iterations of the partial correction.
+    pub max_iterations: usize,
+    /// The optimal correction ends at this J, %.
+    pub j_target_pct: f64,
+    /// Most virtual tests of the optimal correction.
+    pub max_plant_runs: usize,
+    /// Progress lines on stderr, with this label (None: quiet).
+    pub progress: Option<String>,
+}
+
+impl Default for CorrectionOptions {
+    fn default() -> Self {
+        CorrectionOptions {
+            epsilon_pct: 1.0,
+            max_iterations: 20,
+            j_target_pct: 1.0,
+            max_plant_runs: 150,
+            progress: None,
+        }
+    }
+}
+
+/// What a correction found.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub method: Method,
+    /// Iterations of Figure 6.2 (partial) or of the Nelder-Mead method (optimal); 0 for none.
+    pub iterations: usize,
+    /// Batch runs on the plant, the shared preparation counted once.
+    pub plant_runs: u64,
+    /// The virtual test of the references without correction.
+    pub before: Evaluation,
+    /// The virtual test of the corrected references (the best found).
+    pub after: Evaluation,
+    /// Whether the method's goal was met (none: always).
+    pub converged: bool,
+    /// Wall time of the correction (the engine's preparation not included), s.
+    pub wall_s: f64,
+}
+
+impl Outcome {
+    /// The corrected references (the test file `rig correct` writes).
+    pub fn references(&self, engine: &Engine) -> References {
+        engine.first_references().corrected(&self.after.factors)
+    }
+}
+
+fn progress(opts: &CorrectionOptions, engine: &Engine, what: &str, ev: &Evaluation) {
+    if let Some(label) = &opts.progress {
+        let d: Vec<String> = ev
+            .deviations
+            .iter()
+            .map(|d| format!("{:+.2}", d.percent))
+            .collect();
+        eprintln!(
+            "{label}: run {:>3} {what}: J {:.3} %  Delta E [{}] %",
+            engine.plant_runs(),
+            ev.j_pct,
+            d.join(", ")
+        );
+    }
+}
+
+/// Runs `method` on `engine`.
+pub fn correct(
+    engine: &Engine,
+    method: Method,
+    opts: &CorrectionOptions,
+) -> Result<Outcome, EngineError> {
+    let wall = Instant::now();
+    let before = engine.evaluate(&NO_CORRECTION)?;
+    progress(opts, engine, "no correction", &before);
+    let (iterations, after, converged) = match method {
+        Method::None => (0, before.clone(), true),
+        Method::Partial => partial(engine, &before, opts)?,
+        Method::Optimal => optimal(engine, &before, opts)?,
+    };
+    Ok(Outcome {
+        method,
+        iterations,
+        plant_runs: engine.plant_runs(),
+        before,
+        after,
+        converged,
+        wall_s: wall.elapsed().as_secs_f64(),
+    })
+}
+
+/// Deviation (6.1) of a combination `w_l y_l + w_r y_r` of the two lateral forces over the
+/// window, %.
+fn lateral_combination(ev: &Evaluation, w_r: f64) -> f64 {
+    let (l, r) = (
+        &ev.deviations[Component::LateralLeft.index()],
+        &ev.deviations[Component::LateralRight.index()],
+    );
+    let target = l.mean_target + w_r * r.mean_target;
+    let error = l.mean_error + w_r * r.mean_error;
+    if target != 0.0 {
+        100.0 * error / target
+    } else {
+        0.0
+    }
+}
+
+/// The four deviations that drive the partial correction's factors (module doc), %.
+fn partial_drivers(ev: &Evaluation) -> [f64; 4] {
+    [
+        ev.pct(Component::VerticalLeft),
+        ev.pct(Component::VerticalRight),
+        lateral_combination(ev, 1.0),
+        lateral_combination(ev, -1.0),
+    ]
+}
+
+fn within(ev: &Evaluation, eps: f64, ks: &[Component]) -> bool {
+    ks.iter().all(|c| ev.pct(*c).abs() <= eps)
+}
+
+const VERTICAL: [Component; 2] = [Component::VerticalLeft, Component::VerticalRight];
+const LATERAL: [Component; 2] = [Component::LateralLeft, Component::LateralRight];
+
+fn get(f: &CorrectionFactors, i: usize) -> f64 {
+    [
+        f.vertical_left,
+        f.vertical_right,
+        f.lateral,
+        f.yaw,
+        f.differential,
+    ][i]
+}
+
+fn set(f: &mut CorrectionFactors, i: usize, v: f64) {
+    match i {
+        0 => f.vertical_left = v,
+        1 => f.vertical_right = v,
+        2 => f.lateral = v,
+        3 => f.yaw = v,
+        _ => f.differential = v,
+    }
+}
+
+/// Partial correction (6.3)-(6.4) (module doc). Returns iterations, the last evaluation and
+/// whether it converged.
+fn partial(
+    engine: &Engine,
+    start: &Evaluation,
+    opts: &CorrectionOptions,
+) -> Result<(usize, Evaluation, bool), EngineError> {
+    let eps = opts.epsilon_pct;
+    let mut c = [100.0; 4];
+    let mut ev = start.clone();
+    let mut prev: Option<([f64; 4], CorrectionFactors)> = None;
+    for j in 1..=opts.max_iterations {
+        let ok_v = within(&ev, eps, &VERTICAL);
+        let ok_l = within(&ev, eps, &LATERAL);
+        if ok_v && ok_l {
+            return Ok((j - 1, ev, true));
+        }
+        let de = partial_drivers(&ev);
+        if let Some((de0, f0)) = &prev {
+            for i in 0..4 {
+                let dl = (get(&ev.factors, i) / get(f0, i)).ln();
+                if dl.abs() > 1e-9 {
+                    let s = (de[i] - de0[i]) / dl;
+                    if s.is_finite() && (C_RANGE.0..=C_RANGE.1).contains(&s) {
+                        c[i] = s;
+                    }
+                }
+            }
+        }
+        // ln F_{i,j} by (6.3), at most MAX_LN_STEP; halved while the supervisor stops the run.
+        let mut step = [0.0; 4];
+        for (i, s) in step.iter_mut().enumerate() {
+            let active = if i < 2 {
+                ev.pct(VERTICAL[i]).abs() > eps
+            } else {
+                !ok_l
+            };
+            if active {
+                *s = (-de[i] / c[i]).clamp(-MAX_LN_STEP, MAX_LN_STEP);
+            }
+        }
+        prev = Some((de, ev.factors.clone()));
+        let mut tries = 0;
+        ev = loop {
+            let mut f = ev.factors.clone();
+            for (i, s) in step.iter().enumerate() {
+                // (6.2): R_{j+1} = R_j F_j.
+                let v = get(&f, i) * s.exp();
+                set(&mut f, i, v);
+            }
+            match engine.evaluate(&f) {
+                Ok(next) => break next,
+                Err(EngineError::EndedEarly { t, cause }) if tries < MAX_BACKTRACKS => {
+                    if let Some(label) = &opts.progress {
+                        eprintln!("{label}: run stopped at {t:.2} s ({cause}): half the step");
+                    }
+                    tries += 1;
+                    step.iter_mut().for_each(|s| *s *= 0.5);
+                }
+                Err(e) => return Err(e),
+            }
+        };
+        progress(opts, engine, &format!("partial iteration {j}"), &ev);
+    }
+    let ok = within(&ev, eps, &VERTICAL) && within(&ev, eps, &LATERAL);
+    Ok((opts.max_iterations, ev, ok))
+}
+
+/// J (6.5) as argmin's cost: each parameter vector one virtual test, remembered (the first
+/// simplex is evaluated in parallel beforehand), the best evaluation kept.
+struct Merit<'a> {
+    engine: &'a Engine,
+    n: usize,
+    known: Mutex<HashMap<Vec<u64>, f64>>,
+    best: Mutex<Option<Evaluation>>,
+    opts: &'a CorrectionOptions,
+}
+
+impl Merit<'_> {
+    fn factors(&self, x: &[f64]) -> CorrectionFactors {
+        let mut f = NO_CORRECTION;
+        for (i, v) in x.iter().enumerate().take(self.n) {
+            set(&mut f, i, *v);
+        }
+        f
+    }
+
+    fn key(x: &[f64]) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    fn keep(&self, ev: Evaluation) -> f64 {
+        let j = ev.j_pct;
+        let mut best = self.best.lock().unwrap_or_else(|e| e.into_inner());
+        if best.as_ref().is_none_or(|b| j < b.j_pct) {
+            *best = Some(ev);
+        }
+        j
+    }
+
+    fn run(&self, x: &[f64]) -> Result<f64, EngineError> {
+        if self.engine.plant_runs() >= self.opts.max_plant_runs as u64 {
+            return Err(EngineError::OutOfRuns(self.opts.max_plant_runs));
+        }
+        let j = match self.engine.evaluate(&self.factors(x)) {
+            Ok(ev) => {
+                progress(self.opts, self.engine, "optimal", &ev);
+                self.keep(ev)
+            }
+            // References the supervisor stops (a limit, an interlock) are no candidate.
+            Err(EngineError::EndedEarly { t, cause }) => {
+                if let Some(label) = &self.opts.progress {
+                    eprintln!("{label}: run stopped at {t:.2} s ({cause}): not a candidate");
+                }
+                f64::INFINITY
+            }
+            Err(e) => return Err(e),
+        };
+        self.known
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(Self::key(x), j);
+        Ok(j)
+    }
+}
+
+impl CostFunction for Merit<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        let known = self
+            .known
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&Self::key(x))
+            .copied();
+        match known {
+            Some(j) => Ok(j),
+            None => self.run(x).map_err(argmin::core::Error::new),
+        }
+    }
+}
+
+/// Optimal correction (6.5) (module doc).
+fn optimal(
+    engine: &Engine,
+    before: &Evaluation,
+    opts: &CorrectionOptions,
+) -> Result<(usize, Evaluation, bool), EngineError> {
+    let target = opts.j_target_pct;
+    let n = if engine.differential() { 5 } else { 4 };
+    let (k, ev) = optimise(engine, before.clone(), n, opts)?;
+    let ok = ev.j_pct <= target;
+    Ok((k, ev, ok))
+}
+
+/// Nelder-Mead on J from `start` over the first `n` factors (module doc). Returns the
+/// iterations and the best evaluation.
+fn optimise(
+    engine: &Engine,
+    start: Evaluation,
+    n: usize,
+    opts: &CorrectionOptions,
+) -> Result<(usize, Evaluation), EngineError> {
+    let target = opts.j_target_pct;
+    if start.j_pct <= target {
+        return Ok((0, start));
+    }
+    let x0: Vec<f64> = (0..n).map(|i| get(&start.factors, i)).collect();
+    let mut simplex = vec![x0.clone()];
+    for (i, step) in SIMPLEX_STEPS.iter().enumerate().take(n) {
+        let mut x = x0.clone();
+        x[i] += step;
+        simplex.push(x);
+    }
+    let merit = Merit {
+        engine,
+        n,
+        known: Mutex::new(HashMap::new()),
+        best: Mutex::new(None),
+        opts,
+    };
+    merit
+        .known
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .insert(Merit::key(&x0), start.j_pct);
+    merit.keep(start);
+    // The first simplex in parallel (argmin's init would run it one by one).
+    simplex[1..]
+        .par_iter()
+        .map(|x| merit.run(x).map(|_| ()))
+        .collect::<Result<Vec<()>, EngineError>>()?;
+    let best_now = |m: &Merit| {
+        m.best
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+            .expect("the start is kept")
+    };
+    if best_now(&merit).j_pct <= target {
+        return Ok((0, best_now(&merit)));
+    }
+    let solver = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-6)
+        .map_err(|e| EngineError::Optimiser(e.to_string()))?;
+    // Each iteration runs one to n + 2 virtual tests; the budget is counted in runs (Merit).
+    let res = Executor::new(&merit, solver)
+        .configure(|s| s.max_iters(opts.max_plant_runs as u64).target_cost(target))
+        .run();
+    let iterations = match res {
+        Ok(r) => r.state().get_iter() as usize,
+        // The budget of runs is spent: the best so far stands.
+        Err(e) if matches!(e.downcast_ref(), Some(EngineError::OutOfRuns(_))) => 0,
+        Err(e) => {
+            return Err(match e.downcast::<EngineError>() {
+                Ok(x) => x,
+                Err(e) => EngineError::Optimiser(e.to_string()),
+            });
+        }
+    };
+    Ok((iterations, best_now(&merit)))
+}
+
+impl CostFunction for &Merit<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        (**self).cost(x)
+    }
+}
