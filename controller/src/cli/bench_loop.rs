@@ -187,16 +187,9 @@ fn fmt_opt(v: Option<f64>) -> String {
 }
 
 pub fn run(args: &BenchLoopArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
-    let rig = match rig_config::load_rig(&rig_path) {
+    let rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(problems) => {
-            let _ = writeln!(err, "{problems}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     if !(args.duration_s.is_finite() && args.duration_s > 0.0 && args.duration_s <= MAX_DURATION_S)
     {
@@ -211,7 +204,7 @@ pub fn run(args: &BenchLoopArgs, out: &mut dyn Write, err: &mut dyn Write) -> i3
     let period = match rt::period_of(file_cfg) {
         Ok(p) => p,
         Err(e) => {
-            let _ = writeln!(err, "{}: {e}", rig_path.display());
+            let _ = writeln!(err, "{}: {e}", rig.path.display());
             return EXIT_BAD_INPUT;
         }
     };

@@ -96,16 +96,9 @@ impl ContactArgs {
 }
 
 pub fn run(args: &ContactArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
-    let rig = match rig_config::load_rig(&rig_path) {
+    let rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(problems) => {
-            let _ = writeln!(err, "{problems}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     let ctx = match ContactContext::from_rig(&rig) {
         Ok(c) => c,

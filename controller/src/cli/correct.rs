@@ -461,16 +461,9 @@ pub fn run(args: &CorrectArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 
             return EXIT_BAD_INPUT;
         }
     };
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
-    let rig = match rig_config::load_rig(&rig_path) {
+    let rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(p) => {
-            let _ = writeln!(err, "{p}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     let file_targets = match &args.targets {
         Some(p) => match Targets::load(p) {
@@ -493,7 +486,7 @@ pub fn run(args: &CorrectArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 
             err,
             "note: {} has rigidly coupled rollers: the optimal correction runs over four \
              factors (no differential gear; see config/rigs/bu300-differential.toml)",
-            rig_path.display()
+            rig.path.display()
         );
     }
     let t0 = Instant::now();

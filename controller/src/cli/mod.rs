@@ -17,12 +17,25 @@ mod virtual_rig;
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Exit code for bad input: a bad flag, a bad rig, test or data file.
 pub const EXIT_BAD_INPUT: i32 = 2;
 /// Exit code for a failure while running.
 pub const EXIT_FAILURE: i32 = 1;
+
+/// Loads the rig file at `path` (the shipped one when `None`), or writes what is wrong with it
+/// to `err` and gives the exit code for a bad input.
+pub(crate) fn load_rig(
+    path: Option<&Path>,
+    err: &mut dyn Write,
+) -> Result<rig_config::LoadedRig, i32> {
+    let path = path.map_or_else(rig_config::default_rig_path, Path::to_path_buf);
+    rig_config::load_rig(&path).map_err(|problems| {
+        let _ = writeln!(err, "{problems}");
+        EXIT_BAD_INPUT
+    })
+}
 
 #[derive(Debug, Parser)]
 #[command(

@@ -46,20 +46,13 @@ pub struct RunArgs {
 }
 
 pub fn run_cmd(args: &RunArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
     let test_path = args
         .test
         .clone()
         .unwrap_or_else(rig_config::default_test_path);
-    let rig = match rig_config::load_rig(&rig_path) {
+    let rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(p) => {
-            let _ = writeln!(err, "{p}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     let test = match rig_config::load_test(&test_path) {
         Ok(t) => t,

@@ -24,16 +24,9 @@ pub struct TargetsArgs {
 }
 
 pub fn run(args: &TargetsArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
-    let rig = match rig_config::load_rig(&rig_path) {
+    let rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(p) => {
-            let _ = writeln!(err, "{p}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     let mut opts = TargetOptions::for_rig(&rig);
     opts.sample_rate_hz = args.rate_hz;

@@ -75,16 +75,9 @@ pub(super) fn rename_interfaces(can: &mut CanConfig, names: &[String]) -> Result
 }
 
 pub fn run(args: &VirtualRigArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(rig_config::default_rig_path);
-    let mut rig = match rig_config::load_rig(&rig_path) {
+    let mut rig = match super::load_rig(args.rig.as_deref(), err) {
         Ok(r) => r,
-        Err(p) => {
-            let _ = writeln!(err, "{p}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
     if let Some(d) = args.duration_s
         && !(d.is_finite() && d > 0.0)
