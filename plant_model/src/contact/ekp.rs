@@ -165,13 +165,23 @@ impl GMode {
     }
 }
 
-/// Curvature of a compressed function `u(alpha y)` ((3.14), (3.17)) given u' and u'', signed so
-/// that a cap (a height) is positive and a valley negative, as the thesis reads it.
+/// Curvature of the compressed function ((3.14), (3.17)) at the image of a point where u has the
+/// derivatives u', u'', signed so that a cap (a height) is positive and a valley negative, as the
+/// thesis reads it.
+///
+/// The graph of u is compressed in the lateral coordinate by alpha: the compressed function
+/// takes at `alpha y` the value u takes at y, so its slope is `u' / alpha` and its second
+/// derivative `u'' / alpha^2`, and its curvature `(u'' / alpha^2) / (1 + (u' / alpha)^2)^(3/2)`.
+/// This is what gives alpha the effect the thesis tunes it for ("0.01 is a suitable value"): the
+/// slope term weighs the curvature down on the flanks of a height. Stretching instead (reading
+/// `U(alpha y)` as the value at the same y, slope `alpha u'`) would make the slope term about
+/// 1e-8 for any alpha up to 0.1, so the compression and its coefficient would have no effect at
+/// all and C_n of (3.18) would be the plain ratio of second derivatives.
 #[inline]
 fn compressed_curvature(d1: f64, d2: f64) -> f64 {
-    let s = ALPHA * d1;
+    let s = d1 / ALPHA;
     let q = 1.0 + s * s;
-    -ALPHA * ALPHA * d2 / (q * q.sqrt())
+    -d2 / (ALPHA * ALPHA * q * q.sqrt())
 }
 
 /// The width correction (3.14)-(3.16): the case of the potential interpenetration
@@ -381,13 +391,22 @@ fn corrections(
     let r = |i: usize| r_of[i];
     // q: the height on the reference point's side of m, p: the other one (3.22)-(3.24) are
     // written for p < m < q; the sequence is reversed when the reference lies left of m.
+    // (3.19) takes k2 = 1 at the reference point and (3.24) gives k2 = 1 only beyond q (and
+    // R(y_q) at q), so q is the peak of R between m and the reference strip, both included: where
+    // R keeps rising past the reference (no peak before it) q is the reference strip itself,
+    // R = C_n = 1 there, and the ramp of (3.24) ends at k2 = 1 on it.
     let ref_right = iv.y_ref > ys[m];
+    let i_ref = (((iv.y_ref - ys[0]) / (ys[1] - ys[0])).round().max(0.0) as usize).min(n - 1);
     let (mut p, mut q) = (usize::MAX, usize::MAX);
     for i in 0..n {
         if i == m || r(i) <= 0.0 {
             continue;
         }
         let far_side = if ref_right { i < m } else { i > m };
+        let beyond_ref = if ref_right { i > i_ref } else { i < i_ref };
+        if !far_side && beyond_ref {
+            continue;
+        }
         let slot = if far_side { &mut p } else { &mut q };
         if *slot == usize::MAX || r(i) > r(*slot) {
             *slot = i;
