@@ -447,6 +447,42 @@ fn corrections(
     }
 }
 
+/// The force the EKP strips carry at the approach `delta` (fills the patches' strip sets).
+#[allow(clippy::too_many_arguments)]
+fn force_at(
+    yawed: &Yawed,
+    material: &Material,
+    delta: f64,
+    strips: usize,
+    ivs: &mut [Interval; MAX_PATCHES],
+    sets: &mut [StripSet; MAX_PATCHES],
+    p0: &mut [f64; MAX_PATCHES],
+    count: &mut usize,
+) -> Result<f64, ContactError> {
+    match width_case(yawed, delta)? {
+        WidthCase::Kp => {
+            let delta0 = EPSILON * delta;
+            *count = intervals(&yawed.sec.f, delta0, ivs)?;
+            for c in 0..*count {
+                ekp_strips(
+                    yawed,
+                    &ivs[c],
+                    GMode::Shift { delta0 },
+                    delta,
+                    strips,
+                    &mut sets[c],
+                );
+            }
+        }
+        WidthCase::Corrected(iv, mode) => {
+            *count = 1;
+            ivs[0] = iv;
+            ekp_strips(yawed, &iv, mode, delta, strips, &mut sets[0]);
+        }
+    }
+    Ok(sets_force(&sets[..*count], material, p0))
+}
+
 /// The EKP model ([`STRIPS`] strips).
 pub fn solve(
     sections: &LocalSections,
@@ -475,28 +511,9 @@ pub fn solve_with_strips(
     let mut count = 0usize;
     let guess = hertz_guess(sections, normal_force, material);
     let delta = find_penetration(normal_force, guess, |delta| {
-        match width_case(&yawed, delta)? {
-            WidthCase::Kp => {
-                let delta0 = EPSILON * delta;
-                count = intervals(&yawed.sec.f, delta0, &mut ivs)?;
-                for c in 0..count {
-                    ekp_strips(
-                        &yawed,
-                        &ivs[c],
-                        GMode::Shift { delta0 },
-                        delta,
-                        strips,
-                        &mut sets[c],
-                    );
-                }
-            }
-            WidthCase::Corrected(iv, mode) => {
-                count = 1;
-                ivs[0] = iv;
-                ekp_strips(&yawed, &iv, mode, delta, strips, &mut sets[0]);
-            }
-        }
-        Ok(sets_force(&sets[..count], material, &mut p0))
+        force_at(
+            &yawed, material, delta, strips, &mut ivs, &mut sets, &mut p0, &mut count,
+        )
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
 }

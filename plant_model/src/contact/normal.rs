@@ -650,10 +650,18 @@ pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
     }
 }
 
-/// Finds the penetration delta at which `force(delta)` equals `target` (> 0): expansion in
-/// log-space with the Hertzian exponent (N ~ delta^{3/2}), then safeguarded secant on
-/// (ln delta, ln N) inside the bracket. `force` may be discontinuous (EKP's case switches): the
-/// bracket then closes on the jump. Returns the last delta evaluated, at which `force` was last
+/// Finds the penetration delta at which `force(delta)` equals `target` (> 0).
+///
+/// `force` need not be monotone (the EKP's corrections switch on and off with the approach, and
+/// its force can drop as delta grows), so the answer is defined as the smallest penetration
+/// carrying `target` (the bodies loaded from contact), to the resolution of the upward march:
+/// from the guess, a power-law (N ~ delta^{3/2}) prediction of the root is taken, the search
+/// starts at [`START`] times it (below it, halving while the force still reaches the target),
+/// and marches up with steps of at most [`STEP`] until the force reaches the target; the first
+/// crossing is then refined by a safeguarded secant on (ln delta, ln N) with bisection, keeping a
+/// lower end below and an upper end at or above the target. A crossing narrower than one march
+/// step may be stepped over. At an upward jump of the force across the target the upper side
+/// is returned (scaled afterwards). Returns the last delta evaluated, at which `force` was last
 /// called.
 pub(crate) fn find_penetration<F>(
     target: f64,
@@ -663,90 +671,111 @@ pub(crate) fn find_penetration<F>(
 where
     F: FnMut(f64) -> Result<f64, ContactError>,
 {
+    /// Start of the march, as a fraction of the predicted root.
+    const START: f64 = 0.85;
+    /// Largest step ratio of the upward march.
+    const STEP: f64 = 1.12;
     const REL_TOL: f64 = 1e-5;
-    const MAX_EVAL: usize = 60;
+    const MAX_EVAL: usize = 80;
     const DELTA_MAX: f64 = 0.02;
-    let mut delta = if delta_guess.is_finite() && delta_guess > 0.0 {
+    let ln_t = target.ln();
+    let mut evals = 0usize;
+    let mut eval = |d: f64, evals: &mut usize| -> Result<f64, ContactError> {
+        if !(d.is_finite() && d > 0.0 && d <= DELTA_MAX) || *evals >= MAX_EVAL {
+            return Err(ContactError::NoConvergence(target));
+        }
+        *evals += 1;
+        force(d)
+    };
+    let converged = |n: f64| n > 0.0 && ((n / target) - 1.0).abs() < REL_TOL;
+    let guess = if delta_guess.is_finite() && delta_guess > 0.0 {
         delta_guess.min(DELTA_MAX)
     } else {
         1e-4
     };
-    let ln_t = target.ln();
-    let mut lo: Option<(f64, f64)> = None; // (ln delta, ln N) with N < target
-    let mut hi: Option<(f64, f64)> = None;
-    let mut last = delta;
-    let mut bracketed = 0u32;
-    // |ln N - ln target| of the evaluation before the last one
-    let mut residual = f64::INFINITY;
-    for _ in 0..MAX_EVAL {
-        let n = force(delta)?;
-        last = delta;
-        if n > 0.0 && ((n / target) - 1.0).abs() < REL_TOL {
-            return Ok(delta);
-        }
-        let prev_residual = core::mem::replace(
-            &mut residual,
-            if n > 0.0 {
-                (n.ln() - ln_t).abs()
-            } else {
-                f64::INFINITY
-            },
-        );
-        let ld = delta.ln();
-        if n <= 0.0 {
-            lo = Some((ld, f64::NEG_INFINITY));
-        } else if n < target {
-            if lo.is_none_or(|(l, _)| ld >= l) {
-                lo = Some((ld, n.ln()));
-            }
-        } else if hi.is_none_or(|(h, _)| ld <= h) {
-            hi = Some((ld, n.ln()));
-        }
-        let next = match (lo, hi) {
-            (Some((l, fl)), Some((h, fh))) => {
-                if h - l < 1e-6 {
-                    // closed on a jump: hand back the upper side, scaled afterwards
-                    if last.ln() != h {
-                        force(h.exp())?;
-                        last = h.exp();
-                    }
-                    return Ok(last);
-                }
-                let mut x = if fl.is_finite() {
-                    l + (ln_t - fl) * (h - l) / (fh - fl)
-                } else {
-                    0.5 * (l + h)
-                };
-                bracketed += 1;
-                // while the secant does not cut the residual tenfold, every other step bisects,
-                // so a jump (EKP case switch) is closed in bounded time
-                let slow = residual >= 0.1 * prev_residual;
-                if (slow && bracketed.is_multiple_of(2)) || !(x.is_finite() && x > l && x < h) {
-                    x = 0.5 * (l + h);
-                }
-                x.exp()
-            }
-            _ => {
-                if n <= 0.0 {
-                    delta * 4.0
-                } else {
-                    let f = (target / n).powf(2.0 / 3.0).clamp(0.05, 20.0);
-                    delta * f
-                }
-            }
+    // predicted root from the guess
+    let n_g = eval(guess, &mut evals)?;
+    let predicted = if n_g > 0.0 {
+        guess * (target / n_g).powf(2.0 / 3.0).clamp(0.05, 20.0)
+    } else {
+        guess * 4.0
+    };
+    // a start below the target
+    let mut d = (START * predicted).min(DELTA_MAX);
+    let mut n = eval(d, &mut evals)?;
+    while n >= target {
+        d *= 0.5;
+        n = eval(d, &mut evals)?;
+    }
+    let (mut lo, mut n_lo) = (d, n);
+    // march up to the first point carrying the target
+    let (mut hi, mut n_hi);
+    loop {
+        let ratio = if n_lo > 0.0 {
+            (target / n_lo).powf(2.0 / 3.0)
+        } else {
+            4.0
         };
-        if !(next.is_finite() && next > 0.0 && next <= DELTA_MAX) {
+        let next = (lo * ratio.clamp(1.0 + 1e-3, STEP)).min(DELTA_MAX);
+        let n_next = eval(next, &mut evals)?;
+        if converged(n_next) {
+            return Ok(next);
+        }
+        if n_next >= target {
+            (hi, n_hi) = (next, n_next);
+            break;
+        }
+        if next >= DELTA_MAX {
             return Err(ContactError::NoConvergence(target));
         }
-        delta = next;
+        (lo, n_lo) = (next, n_next);
     }
-    // tolerance not met within the budget: accept the last evaluation when bracketed tightly
-    if let (Some((l, _)), Some((h, _))) = (lo, hi)
-        && h - l < 1e-3
-    {
-        return Ok(last);
+    // refine the crossing in [lo, hi]
+    let mut last = hi;
+    let mut slow = 0u32;
+    let mut prev_width = f64::INFINITY;
+    loop {
+        let (l, h) = (lo.ln(), hi.ln());
+        if h - l < 1e-6 {
+            // closed on a jump: the upper side, scaled afterwards
+            if last != hi {
+                eval(hi, &mut evals)?;
+            }
+            return Ok(hi);
+        }
+        let mut x = if n_lo > 0.0 {
+            l + (ln_t - n_lo.ln()) * (h - l) / (n_hi.ln() - n_lo.ln())
+        } else {
+            0.5 * (l + h)
+        };
+        // every other step bisects while the bracket does not shrink tenfold, so a jump is
+        // closed in bounded time
+        if (h - l) > 0.1 * prev_width {
+            slow += 1;
+        }
+        prev_width = h - l;
+        if slow.is_multiple_of(2) && slow > 0 || !(x.is_finite() && x > l && x < h) {
+            x = 0.5 * (l + h);
+        }
+        let dx = x.exp();
+        if evals + 2 >= MAX_EVAL && hi / lo - 1.0 < 1e-3 {
+            // budget nearly spent: accept the upper side of a tight bracket
+            if last != hi {
+                eval(hi, &mut evals)?;
+            }
+            return Ok(hi);
+        }
+        let nx = eval(dx, &mut evals)?;
+        last = dx;
+        if converged(nx) {
+            return Ok(dx);
+        }
+        if nx < target {
+            (lo, n_lo) = (dx, nx);
+        } else {
+            (hi, n_hi) = (dx, nx);
+        }
     }
-    Err(ContactError::NoConvergence(target))
 }
 
 #[cfg(test)]
@@ -790,6 +819,62 @@ mod tests {
             s.z_wheel[k] = 0.0;
         }
         s
+    }
+
+    /// A force that drops by 20 % at `d_s` (as the EKP's can when a correction switches on) has
+    /// three penetrations carrying N: from guesses below, between and above them the search
+    /// returns the smallest one; a force jumping upward across N gives the upper side of the
+    /// jump; and the last call is at the returned penetration.
+    #[test]
+    fn find_penetration_returns_the_smallest_penetration_carrying_the_force() {
+        let d_s: f64 = 60.0e-6;
+        let k = N / (d_s * 0.95).powf(1.5); // F(0.95 d_s) = N
+        let law = |d: f64| {
+            let f = k * d.powf(1.5);
+            if d < d_s { f } else { 0.8 * f }
+        };
+        let r1 = 0.95 * d_s;
+        let r2 = (N / (0.8 * k)).powf(2.0 / 3.0);
+        assert!(r1 < d_s && d_s < r2 && law(1.01 * d_s) < N);
+        for guess in [
+            0.2 * r1,
+            0.9 * r1,
+            1.02 * d_s,
+            0.99 * r2,
+            1.5 * r2,
+            4.0 * r2,
+        ] {
+            let mut last = 0.0;
+            let d = find_penetration(N, guess, |d| {
+                last = d;
+                Ok(law(d))
+            })
+            .expect("converges");
+            assert!(
+                (d / r1 - 1.0).abs() < 1e-5,
+                "guess {guess:e}: {d:e}, r1 {r1:e}"
+            );
+            assert_eq!(last, d);
+        }
+        // upward jump across N at d_j: the upper side
+        let d_j = 50.0e-6;
+        let jump = |d: f64| {
+            if d < d_j {
+                0.5 * N * d / d_j
+            } else {
+                2.0 * N * d / d_j
+            }
+        };
+        for guess in [10.0e-6, 49.0e-6, 51.0e-6, 200.0e-6] {
+            let mut last = 0.0;
+            let d = find_penetration(N, guess, |d| {
+                last = d;
+                Ok(jump(d))
+            })
+            .expect("closes on the jump");
+            assert!(d >= d_j && d / d_j - 1.0 < 1e-5, "guess {guess:e}: {d:e}");
+            assert_eq!(last, d);
+        }
     }
 
     /// Hertz where the local lateral curvature at O is negative (O between two crests, as an
