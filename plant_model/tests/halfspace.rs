@@ -530,10 +530,11 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// The rail half of the set at 64 x 64 elements (the grid that the convergence test bounds
 /// within 2 %): KP and EKP, which follow the varying curvature of S1002/UIC60 through the
 /// interpenetration, give the area far better than Hertz at O; the EKP's pressure correction
-/// (3.12)-(3.13) gives p_max better than the KP's one-parameter pressure (3.11). What is
-/// asserted is what the full set at 128 x 128 shows on rail and roller alike with margins far
-/// above the grid error; EKP against KP on area is not asserted: their R^2 differ by less than
-/// the grid changes them (0.916 / 0.907 at 128, 0.909 / 0.911 at 64 on the rail).
+/// (3.12)-(3.13) gives p_max better than the KP's one-parameter pressure (3.11) (R^2 0.576 against
+/// 0.377 at 64, 0.567 against 0.370 at 128 on the rail; on the 1.0 m roller, not run here, the
+/// margin is smaller: 0.266 against 0.170 at 128). EKP against KP on area is not asserted: their
+/// R^2 differ by less than the grid changes them (0.921 / 0.919 at 128, 0.915 / 0.921 at 64 on
+/// the rail).
 #[test]
 fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_than_kp() {
     let opts = ExactOptions {
@@ -549,11 +550,15 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
 }
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
-/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.916 / p_max 0.365 on
-/// the rail and 0.915 / 0.042 on the 1.0 m roller (KP 0.907 / 0.102 and 0.893 / -0.140; the
-/// thesis reports 0.96 / 0.91 against CONTACT). The p_max misses come from the EKP's pressure
-/// correction on the joined two-crest patches at dy 0 (up to +77 %) and the flange-root cases
-/// at dy 5 mm.
+/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.921 / p_max 0.567 on
+/// the rail and 0.922 / 0.266 on the 1.0 m roller (KP 0.919 / 0.370 and 0.906 / 0.170; the
+/// thesis reports 0.96 / 0.91 against CONTACT). Before the compressed curvature of (3.14)/(3.17)
+/// was taken on the compressed graph and q of (3.22)-(3.24) was kept between m and the
+/// reference, the EKP gave 0.916 / 0.365 and 0.915 / 0.042. The p_max misses come from the
+/// pressure correction on the joined two-crest patches at dy 0 (up to +80 % on the rail, +140 %
+/// on the roller at 50 mrad, where the smallest penetration carrying N has the correction on),
+/// the separate flange-root patches at dy 5 mm (+68 %), and the conformal cases at dy 1-2 mm
+/// (area down to -26 %, as the KP's).
 #[test]
 #[ignore = "issue 3 point 8 target not met (see doc comment); minutes"]
 fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
