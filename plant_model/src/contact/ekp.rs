@@ -517,3 +517,22 @@ pub fn solve_with_strips(
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The compressed curvature (3.14)/(3.17): at the top of a height (u' = 0) it is the
+    /// compressed second derivative, at a slope of alpha (u' / alpha = 1) it is weighed down by
+    /// 2^(3/2), so C_n of (3.18) depends on alpha, as the thesis' choice of 0.01 implies; the
+    /// sign makes a cap positive and a valley negative.
+    #[test]
+    fn compressed_curvature_weighs_the_slope_through_alpha() {
+        let d2 = -2.0; // a cap of u
+        let top = compressed_curvature(0.0, d2);
+        assert!((top - 2.0 / (ALPHA * ALPHA)).abs() < 1e-9 * top);
+        let flank = compressed_curvature(ALPHA, d2);
+        assert!((top / flank - 2f64.powf(1.5)).abs() < 1e-12);
+        assert!(compressed_curvature(0.0, 2.0) < 0.0);
+    }
+}
