@@ -51,6 +51,12 @@ use thiserror::Error;
 pub const TWO_POINT_GAP: f64 = 5e-5;
 /// Least distance along the wheel profile (m) between two contact points of one wheel.
 pub const MIN_POINT_SPACING: f64 = 2e-3;
+/// Contact angle (rad) of the wheel profile at the split between the tread side and the flange
+/// side of the two candidate points ([`ContactGeometry::flange_split`]). On S1002 the rigid
+/// contact jumps from about 0.3 rad (flange root) to about 0.8 rad (flange): profile points in
+/// between never touch, so a split there keeps each side's lowest point a continuous function
+/// of (y, psi) across the jump.
+pub const FLANGE_SPLIT_ANGLE: f64 = 0.55;
 /// Scan step over the wheel profile, m.
 const SCAN_STEP: f64 = 2.5e-4;
 /// Half width of a lateral section window, m (less when another point of the same wheel is
@@ -139,6 +145,11 @@ pub struct WheelContact {
     pub points: [ContactPoint; 2],
     /// 1 or 2.
     pub n_points: usize,
+    /// The candidate points of the quasi-elastic two-point model (module doc, "Two candidate
+    /// points"): index 0 the lowest point of the tread side of the wheel profile (S >=
+    /// [`ContactGeometry::flange_split`]), index 1 that of the flange side, each with its gap
+    /// from the wheelset's rigid position (one of them is the contact, gap 0).
+    pub candidates: [ContactPoint; 2],
 }
 
 impl WheelContact {
@@ -238,6 +249,9 @@ pub struct ContactGeometry {
     /// Depth d_c of the nominal (centred) contact point below the rail/roller top, m (see the
     /// module doc): a roller of nominal radius s0 has radius s0 + d_c at its top.
     nominal_depth: f64,
+    /// Wheel profile position S (m) that splits the tread side from the flange side
+    /// ([`FLANGE_SPLIT_ANGLE`]).
+    flange_split: f64,
 }
 
 impl ContactGeometry {
@@ -289,12 +303,36 @@ impl ContactGeometry {
             b: setup.tape_circle_half_distance(),
             rail_offset: 0.5 * setup.gauge - ug,
             nominal_depth: 0.0,
+            flange_split: 0.0,
         };
+        g.flange_split = g.find_flange_split()?;
         // Nominal contact point: the centred wheelset at zero yaw, where rail and roller give the
         // same rigid contact (section 3.3), so the rail case fixes it for every roller radius.
         let centred = g.solve(0.0, 0.0, Roll::Equilibrium, Surface::Rail)?;
         g.nominal_depth = g.rail.z(centred.right.primary().rail_lateral);
         Ok(g)
+    }
+
+    /// Wheel profile position S (m, from the tape circle, positive outwards) of the split between
+    /// the tread side (S >= split) and the flange side of the two candidate points: the first
+    /// point inwards from the tape circle where the profile's contact angle reaches
+    /// [`FLANGE_SPLIT_ANGLE`].
+    pub fn flange_split(&self) -> f64 {
+        self.flange_split
+    }
+
+    fn find_flange_split(&self) -> Result<f64, GeometryError> {
+        let (lo, _) = self.wheel.range();
+        let mut s = 0.0;
+        while s > lo {
+            if (-self.wheel.eval(s).dz).atan() >= FLANGE_SPLIT_ANGLE {
+                return Ok(s);
+            }
+            s -= 1e-5;
+        }
+        Err(GeometryError::Setup(format!(
+            "the wheel profile's contact angle does not reach {FLANGE_SPLIT_ANGLE} rad"
+        )))
     }
 
     /// Depth d_c (m) below the rail/roller top of the nominal contact point, the rigid contact of
@@ -487,6 +525,38 @@ impl ContactGeometry {
         out
     }
 
+    /// The lowest point of the separation over the wheel profile range [a, b] (scanned and
+    /// refined inside it).
+    #[allow(clippy::too_many_arguments)]
+    fn region_minimum(
+        &self,
+        pose: &Pose,
+        side: Side,
+        surface: Surface,
+        a: f64,
+        b: f64,
+        yawed: bool,
+    ) -> Option<Slice> {
+        let n = (((b - a) / SCAN_STEP) as usize).max(1);
+        let mut theta = 0.0;
+        let mut best: Option<Slice> = None;
+        for i in 0..=n {
+            let s = a + (b - a) * i as f64 / n as f64;
+            if let Some(x) = self.slice(pose, side, surface, s, theta, yawed) {
+                theta = x.theta;
+                if best.is_none_or(|bst| x.g < bst.g) {
+                    best = Some(x);
+                }
+            }
+        }
+        let c = best?;
+        let (lo, hi) = ((c.s - SCAN_STEP).max(a), (c.s + SCAN_STEP).min(b));
+        match self.refine(pose, side, surface, lo, hi, c.theta, yawed) {
+            Some(r) if r.g <= c.g => Some(r),
+            _ => Some(c),
+        }
+    }
+
     /// Re-refines known minima at a new pose (brackets of +-2 scan steps).
     fn rerefine(
         &self,
@@ -617,8 +687,8 @@ impl ContactGeometry {
         }
         let height = -mr[0].g.min(ml[0].g);
         let pose = Pose::new(y, psi, phi);
-        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, height);
-        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, height);
+        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, height, yawed);
+        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, height, yawed);
         Ok(WheelsetContact {
             surface,
             y,
@@ -631,6 +701,7 @@ impl ContactGeometry {
         })
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn wheel_contact(
         &self,
         pose: &Pose,
@@ -638,11 +709,33 @@ impl ContactGeometry {
         surface: Surface,
         minima: &[Slice],
         height: f64,
+        yawed: bool,
     ) -> WheelContact {
         let first = self.point(pose, side, surface, &minima[0], height);
+        let mut candidates = [first; 2];
+        let split = self.flange_split;
+        let (lo, hi) = self.wheel.range();
+        for (k, (a, b)) in [(split, hi), (lo, split)].into_iter().enumerate() {
+            let inside = |m: &&Slice| m.s >= a && m.s <= b;
+            // The lowest local minimum in the region (the contact itself when it lies there),
+            // else the region's lowest point (at its border).
+            let m = match minima.iter().find(inside) {
+                Some(m) => Some(*m),
+                None => self.region_minimum(pose, side, surface, a, b, yawed),
+            };
+            candidates[k] = match m {
+                Some(m) if m.s == minima[0].s => first,
+                Some(m) => self.point(pose, side, surface, &m, height),
+                None => ContactPoint {
+                    gap: FAR,
+                    ..first
+                },
+            };
+        }
         let mut wc = WheelContact {
             points: [first; 2],
             n_points: 1,
+            candidates,
         };
         for m in &minima[1..] {
             if m.g - minima[0].g < TWO_POINT_GAP && (m.s - minima[0].s).abs() > MIN_POINT_SPACING {
@@ -945,6 +1038,18 @@ pub struct WheelScalars {
     pub beta: f64,
 }
 
+/// One candidate point of a wheel as the table interpolates it (module doc, "Two candidate
+/// points").
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Candidate {
+    pub scalars: WheelScalars,
+    /// Gap from the wheelset's rigid position, m (0 at the rigid contact).
+    pub gap: f64,
+    /// Hertz factor kappa of the point, m^(1/2): its load is `N = E* kappa approach^(3/2)`
+    /// (E* the contact modulus), from the curvature sums of its sections.
+    pub hertz: f64,
+}
+
 /// Interpolated geometry at one (y, psi).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TableEntry {
@@ -953,34 +1058,53 @@ pub struct TableEntry {
     pub height: f64,
     pub roll: f64,
     pub l: f64,
+    /// The two candidate points of each wheel (tread side, flange side).
+    pub right_candidates: [Candidate; 2],
+    pub left_candidates: [Candidate; 2],
 }
 
-const NF: usize = 19;
+/// Scalars per candidate in the packed node: 8 of [`WheelScalars`], gap, Hertz factor.
+const NC: usize = 10;
+const NF: usize = 19 + 4 * NC;
 
-fn pack(c: &WheelsetContact) -> [f64; NF] {
-    let w = |p: &ContactPoint| {
-        [
-            p.rolling_radius,
-            p.contact_angle,
-            p.contact_angle_track,
-            p.wheel_lateral,
-            p.rail_lateral,
-            if p.roller_radius.is_finite() {
-                p.roller_radius
-            } else {
-                0.0
-            },
-            p.x,
-            p.beta,
-        ]
-    };
-    let (r, l) = (w(c.right.primary()), w(c.left.primary()));
+fn scalars(p: &ContactPoint) -> [f64; 8] {
+    [
+        p.rolling_radius,
+        p.contact_angle,
+        p.contact_angle_track,
+        p.wheel_lateral,
+        p.rail_lateral,
+        if p.roller_radius.is_finite() {
+            p.roller_radius
+        } else {
+            0.0
+        },
+        p.x,
+        p.beta,
+    ]
+}
+
+/// `hertz`: the Hertz factors of the candidates, (right 0, right 1, left 0, left 1).
+fn pack(c: &WheelsetContact, hertz: [f64; 4]) -> [f64; NF] {
+    let (r, l) = (scalars(c.right.primary()), scalars(c.left.primary()));
     let mut out = [0.0; NF];
     out[..8].copy_from_slice(&r);
     out[8..16].copy_from_slice(&l);
     out[16] = c.height;
     out[17] = c.roll;
     out[18] = c.l;
+    let cands = [
+        &c.right.candidates[0],
+        &c.right.candidates[1],
+        &c.left.candidates[0],
+        &c.left.candidates[1],
+    ];
+    for (m, p) in cands.into_iter().enumerate() {
+        let o = 19 + m * NC;
+        out[o..o + 8].copy_from_slice(&scalars(p));
+        out[o + 8] = p.gap;
+        out[o + 9] = hertz[m];
+    }
     out
 }
 
@@ -995,12 +1119,81 @@ fn unpack(v: &[f64; NF], rail: bool) -> TableEntry {
         x: v[o + 6],
         beta: v[o + 7],
     };
+    let c = |m: usize| {
+        let o = 19 + m * NC;
+        Candidate {
+            scalars: w(o),
+            gap: v[o + 8],
+            hertz: v[o + 9],
+        }
+    };
     TableEntry {
         right: w(0),
         left: w(8),
         height: v[16],
         roll: v[17],
         l: v[18],
+        right_candidates: [c(0), c(1)],
+        left_candidates: [c(2), c(3)],
+    }
+}
+
+/// Reference load of the Hertz factors, N (the factor does not depend on it).
+const HERTZ_REFERENCE_LOAD: f64 = 1.0e5;
+
+/// Whether the two candidates of a wheel are distinct contact points (each one's sections are
+/// then cut at half the distance to the other).
+pub fn candidates_distinct(c: &[ContactPoint; 2]) -> bool {
+    c[0].gap < FAR
+        && c[1].gap < FAR
+        && (c[0].wheel_lateral - c[1].wheel_lateral).abs() > MIN_POINT_SPACING
+}
+
+impl ContactGeometry {
+    /// Sections of candidate `k` of `side` at the rigid contact `c` (cut towards the other
+    /// candidate when they are distinct).
+    pub fn candidate_sections(&self, c: &WheelsetContact, side: Side, k: usize) -> LocalSections {
+        let cands = &c.wheel(side).candidates;
+        let other = if candidates_distinct(cands) {
+            Some(&cands[1 - k])
+        } else {
+            None
+        };
+        self.sections_at(
+            side, &cands[k], other, c.y, c.roll, c.height, c.psi, c.surface,
+        )
+    }
+
+    /// Hertz factor kappa (m^(1/2)) of candidate `k` of `side`: `N = E* kappa approach^(3/2)`
+    /// from the curvature sums of its sections ([`crate::contact::hertz::curvatures`]); `None`
+    /// where they are not Hertzian.
+    pub fn candidate_hertz(&self, c: &WheelsetContact, side: Side, k: usize) -> Option<f64> {
+        let sec = self.candidate_sections(c, side, k);
+        let (a, b) = crate::contact::hertz::curvatures(&sec);
+        let m = crate::contact::Material::STEEL;
+        let sol =
+            crate::contact::hertz::solve_curvatures(a, b, HERTZ_REFERENCE_LOAD, &m).ok()?;
+        let kappa = HERTZ_REFERENCE_LOAD / (m.contact_modulus() * sol.penetration.powf(1.5));
+        kappa.is_finite().then_some(kappa)
+    }
+
+    fn hertz_factors(&self, c: &WheelsetContact) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+            let h0 = self.candidate_hertz(c, side, 0);
+            let h1 = self.candidate_hertz(c, side, 1);
+            // A point without a Hertzian neighbourhood takes the other's factor.
+            let (h0, h1) = match (h0, h1) {
+                (Some(a), Some(b)) => (a, b),
+                (Some(a), None) => (a, a),
+                (None, Some(b)) => (b, b),
+                // Of a 0.3 m sphere on a plane.
+                (None, None) => (0.73, 0.73),
+            };
+            out[2 * w] = h0;
+            out[2 * w + 1] = h1;
+        }
+        out
     }
 }
 
@@ -1033,7 +1226,7 @@ impl GeometryTable {
             for i in 0..grid.ny {
                 let y = grid.y_min + (grid.y_max - grid.y_min) * i as f64 / (grid.ny - 1) as f64;
                 let c = geometry.solve(y, psi, Roll::Equilibrium, surface)?;
-                nodes.push(pack(&c));
+                nodes.push(pack(&c, geometry.hertz_factors(&c)));
             }
         }
         Ok(GeometryTable {
@@ -1150,11 +1343,14 @@ pub struct SectionsTable {
     grid: TableGrid,
     surface: Surface,
     y0: [f64; SECTION_SAMPLES],
-    /// Arrays per node and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller).
+    /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller;
+    /// and y0 with candidates).
     arrays: usize,
-    /// Node-major, then wheel (right, left), then array, then sample.
+    /// Points per wheel and node: 1 (the primary) or 2 (the candidates).
+    slots: usize,
+    /// Node-major, then slot, then wheel (right, left), then array, then sample.
     data: Vec<f64>,
-    /// Contact angle of each node's primary point per wheel (right, left), as in the table.
+    /// Contact angle of each node's point per slot and wheel (right, left), as in the table.
     contact_angle: Vec<[f64; 2]>,
 }
 
@@ -1162,13 +1358,21 @@ impl SectionsTable {
     /// Sections of both wheels' primary points at every node of `table` (built from the
     /// table's own node scalars; `geometry` must be the one the table was built with).
     pub fn build(geometry: &ContactGeometry, table: &GeometryTable) -> Self {
+        Self::build_with(geometry, table, false)
+    }
+
+    /// With `candidates`, the sections of both candidate points of each wheel (tread side,
+    /// flange side; each cut at half the distance to the other when they are distinct) instead
+    /// of the primary point's, for [`SectionsTable::lookup_candidate_into`].
+    pub fn build_with(geometry: &ContactGeometry, table: &GeometryTable, candidates: bool) -> Self {
         let grid = table.grid;
         let surface = table.surface;
         let rail = surface == Surface::Rail;
-        let arrays = if rail { 3 } else { 4 };
-        let stride = 2 * arrays * SECTION_SAMPLES;
+        let arrays = if rail { 3 } else { 4 } + usize::from(candidates);
+        let slots = if candidates { 2 } else { 1 };
+        let stride = 2 * slots * arrays * SECTION_SAMPLES;
         let mut data = Vec::with_capacity(table.nodes.len() * stride);
-        let mut contact_angle = Vec::with_capacity(table.nodes.len());
+        let mut contact_angle = Vec::with_capacity(table.nodes.len() * slots);
         let mut y0 = [0.0; SECTION_SAMPLES];
         for (n, node) in table.nodes.iter().enumerate() {
             let (i, j) = (n % grid.ny, n / grid.ny);
@@ -1176,41 +1380,62 @@ impl SectionsTable {
             let psi =
                 grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64;
             let e = unpack(node, rail);
-            let mut angles = [0.0; 2];
-            for (w, (side, ws)) in [(Side::Right, &e.right), (Side::Left, &e.left)]
-                .into_iter()
-                .enumerate()
-            {
-                let p = ContactPoint {
-                    wheel_lateral: ws.wheel_lateral,
-                    rail_lateral: ws.rail_lateral,
-                    x: ws.x,
-                    l: e.l,
-                    rolling_radius: ws.rolling_radius,
-                    roller_radius: ws.roller_radius,
-                    contact_angle: ws.contact_angle,
-                    contact_angle_track: ws.contact_angle_track,
-                    beta: ws.beta,
-                    theta: 0.0,
-                    gap: 0.0,
-                };
-                let s = geometry.sections_at(side, &p, None, y, e.roll, e.height, psi, surface);
-                y0 = s.y0;
-                data.extend_from_slice(&s.z_wheel);
-                data.extend_from_slice(&s.z_rail);
-                data.extend_from_slice(&s.r_wheel);
-                if !rail {
-                    data.extend_from_slice(&s.r_roller);
+            let point = |ws: &WheelScalars, gap: f64| ContactPoint {
+                wheel_lateral: ws.wheel_lateral,
+                rail_lateral: ws.rail_lateral,
+                x: ws.x,
+                l: e.l,
+                rolling_radius: ws.rolling_radius,
+                roller_radius: ws.roller_radius,
+                contact_angle: ws.contact_angle,
+                contact_angle_track: ws.contact_angle_track,
+                beta: ws.beta,
+                theta: 0.0,
+                gap,
+            };
+            for k in 0..slots {
+                let mut angles = [0.0; 2];
+                for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+                    let (ws, cands) = match side {
+                        Side::Right => (&e.right, &e.right_candidates),
+                        Side::Left => (&e.left, &e.left_candidates),
+                    };
+                    let s = if candidates {
+                        let pts = [
+                            point(&cands[0].scalars, cands[0].gap),
+                            point(&cands[1].scalars, cands[1].gap),
+                        ];
+                        let other = if candidates_distinct(&pts) {
+                            Some(&pts[1 - k])
+                        } else {
+                            None
+                        };
+                        geometry.sections_at(side, &pts[k], other, y, e.roll, e.height, psi, surface)
+                    } else {
+                        geometry.sections_at(side, &point(ws, 0.0), None, y, e.roll, e.height, psi, surface)
+                    };
+                    y0 = s.y0;
+                    data.extend_from_slice(&s.z_wheel);
+                    data.extend_from_slice(&s.z_rail);
+                    data.extend_from_slice(&s.r_wheel);
+                    if !rail {
+                        data.extend_from_slice(&s.r_roller);
+                    }
+                    if candidates {
+                        // The window (cut towards the other point) varies from node to node.
+                        data.extend_from_slice(&s.y0);
+                    }
+                    angles[w] = s.contact_angle;
                 }
-                angles[w] = s.contact_angle;
+                contact_angle.push(angles);
             }
-            contact_angle.push(angles);
         }
         SectionsTable {
             grid,
             surface,
             y0,
             arrays,
+            slots,
             data,
             contact_angle,
         }
@@ -1231,8 +1456,27 @@ impl SectionsTable {
     }
 
     /// The sections of `side`'s primary point at (y, psi), blended from the four nodes around
-    /// it (clamped to the grid) into `out`. Allocation-free.
+    /// it (clamped to the grid) into `out`. Allocation-free. On a table of candidates
+    /// ([`SectionsTable::build_with`]) this is candidate 0's.
     pub fn lookup_into(&self, side: Side, y: f64, psi: f64, out: &mut LocalSections) {
+        self.lookup_slot_into(side, 0, y, psi, out);
+    }
+
+    /// The sections of candidate `k` (0 tread side, 1 flange side) of `side` at (y, psi) on a
+    /// table built with candidates (on a table of primary points: the primary's). Blended from
+    /// the four nodes around it, their windows (y0) too. Allocation-free.
+    pub fn lookup_candidate_into(
+        &self,
+        side: Side,
+        k: usize,
+        y: f64,
+        psi: f64,
+        out: &mut LocalSections,
+    ) {
+        self.lookup_slot_into(side, k.min(self.slots - 1), y, psi, out);
+    }
+
+    fn lookup_slot_into(&self, side: Side, slot: usize, y: f64, psi: f64, out: &mut LocalSections) {
         let g = &self.grid;
         // The cell and weights of GeometryTable::lookup.
         let fy =
@@ -1261,9 +1505,10 @@ impl SectionsTable {
             Side::Left => 1,
         };
         let n = SECTION_SAMPLES;
-        let stride = 2 * self.arrays * n;
+        let per_slot = 2 * self.arrays * n;
+        let stride = self.slots * per_slot;
         let at = |node: usize, array: usize| {
-            let o = node * stride + (wheel * self.arrays + array) * n;
+            let o = node * stride + slot * per_slot + (wheel * self.arrays + array) * n;
             &self.data[o..o + n]
         };
         let blend = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
@@ -1277,16 +1522,21 @@ impl SectionsTable {
                 dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
             }
         };
-        out.y0 = self.y0;
+        let roller = self.surface != Surface::Rail;
+        if self.slots == 2 {
+            blend(self.arrays - 1, &mut out.y0);
+        } else {
+            out.y0 = self.y0;
+        }
         blend(0, &mut out.z_wheel);
         blend(1, &mut out.z_rail);
         blend(2, &mut out.r_wheel);
-        if self.arrays == 4 {
+        if roller {
             blend(3, &mut out.r_roller);
         } else {
             out.r_roller = [f64::INFINITY; SECTION_SAMPLES];
         }
-        let ca = |node: usize| self.contact_angle[node][wheel];
+        let ca = |node: usize| self.contact_angle[node * self.slots + slot][wheel];
         out.contact_angle =
             w[0] * ca(nodes[0]) + w[1] * ca(nodes[1]) + w[2] * ca(nodes[2]) + w[3] * ca(nodes[3]);
         out.psi = if side == Side::Right { psi } else { -psi };

@@ -76,6 +76,8 @@ pub struct TrackOptions {
     pub discretisation: Discretisation,
     /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
     pub exact_sections: bool,
+    /// Quasi-elastic two-point contact (as [`crate::rig::RigOptions`]).
+    pub two_point: bool,
 }
 
 impl TrackOptions {
@@ -99,6 +101,7 @@ impl TrackOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
+            two_point: true,
         }
     }
 }
@@ -187,10 +190,12 @@ impl TrackPlant {
             .normal_model
             .unwrap_or_else(|| crate::setup::normal_model(rig));
         let geometry = crate::setup::contact_geometry(rig)?;
-        let mut core = ContactCore::new(&geometry, &table, material, model, mu);
+        let mut core =
+            ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
         core.discretisation = options.discretisation;
         core.exact_sections = options.exact_sections;
-        let mech = Mechanics::new(p, table, mu, &material);
+        let mut mech = Mechanics::new(p, table, mu, &material);
+        mech.two_point = options.two_point;
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)
             .max(2.0 * p.kx / p.m_w)
             .max(2.0 * p.ky / p.m_w)

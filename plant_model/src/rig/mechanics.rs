@@ -94,6 +94,7 @@ use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, S
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
     ContactGeometry, ContactPoint, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
+    candidates_distinct,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
@@ -286,6 +287,11 @@ pub struct WheelOut {
     pub fade: f64,
     /// Yaw moment of the normal force about the wheelset centre (de-crowning part), N m.
     pub normal_yaw_moment: f64,
+    /// Normal load of each point, N: (primary, 0), or with `two_point` (tread-side candidate,
+    /// flange-side candidate); they sum to `n`.
+    pub point_n: [f64; 2],
+    /// Creepages of each point.
+    pub point_xi: [Creepage; 2],
 }
 
 /// One evaluation of the right-hand side.
@@ -379,10 +385,18 @@ pub struct Mechanics {
     pub decrowning: bool,
     /// Hold the half-bogie where it is (its four DOF are not integrated).
     pub clamp_bogie: bool,
-    /// The creep laws of the left and right wheel.
+    /// The creep laws of the left and right wheel (of the primary point, or with `two_point`
+    /// of the tread-side candidate).
     pub laws: [CreepLaw; 2],
+    /// With `two_point`, the creep laws of the flange-side candidates.
+    pub flange_laws: [CreepLaw; 2],
     /// Normal loads at the start of the step (for the per-newton creep forces).
     pub n_prev: [f64; 2],
+    /// Quasi-elastic two-point contact (module doc): each wheel's load split between its two
+    /// candidate points by elastic compatibility; otherwise all on the primary point.
+    pub two_point: bool,
+    /// Contact modulus E* of the material, Pa.
+    pub e_star: f64,
 }
 
 impl Mechanics {
@@ -411,7 +425,20 @@ impl Mechanics {
             decrowning: true,
             clamp_bogie: false,
             laws: [law; 2],
+            flange_laws: [law; 2],
             n_prev: [w; 2],
+            two_point: false,
+            e_star: material.contact_modulus(),
+        }
+    }
+
+    /// The creep law of point `k` of wheel `i` (0 left, 1 right).
+    #[inline]
+    pub fn law(&self, i: usize, k: usize) -> &CreepLaw {
+        if k == 0 {
+            &self.laws[i]
+        } else {
+            &self.flange_laws[i]
         }
     }
 
@@ -469,116 +496,168 @@ impl Mechanics {
             susp_m[2] -= sb * f[0];
         }
 
-        // Contact geometry, frames and per-newton creep forces of each wheel.
+        // Contact geometry, frames and per-newton creep forces of each wheel's points: the
+        // primary point, or with `two_point` the two candidates (module doc).
         let (trig_psi, trig_phi) = (psi.sin_cos(), phi.sin_cos());
         let w2i = a_w2i(trig_psi, trig_phi);
         let axle = [w2i[0][1], w2i[1][1], w2i[2][1]];
-        let mut frames = [[[0.0; 3]; 3]; 2];
-        let mut u = [[0.0; 3]; 2];
-        let mut per_n = [[0.0; 3]; 2];
+        let npts = if self.two_point { 2 } else { 1 };
+        let mut frames = [[[[0.0; 3]; 3]; 2]; 2];
+        let mut u = [[[0.0; 3]; 2]; 2];
+        let mut per_n = [[[0.0; 3]; 2]; 2];
         let mut fade = [0.0; 2];
         let mut speed = [0.0; 2];
-        let mut xis = [Creepage::default(); 2];
-        let mut normals = [[0.0; 3]; 2];
+        let mut xis = [[Creepage::default(); 2]; 2];
+        let mut normals = [[[0.0; 3]; 2]; 2];
+        // Gaps and Hertz constants E* kappa of the candidates.
+        let mut gaps = [[0.0; 2]; 2];
+        let mut hertz = [[0.0; 2]; 2];
         for (i, &(side, sg)) in SIDES.iter().enumerate() {
-            let ws: &WheelScalars = match side {
-                Side::Left => &entry.left,
-                Side::Right => &entry.right,
-            };
-            let beta = if self.s0.is_finite() { ws.beta } else { 0.0 };
-            let l_i = p.b_tape + ws.wheel_lateral;
-            let r = ws.rolling_radius;
-            let trig = AngleTrig {
-                psi: trig_psi,
-                phi: trig_phi,
-                beta: beta.sin_cos(),
-                delta: ws.contact_angle.sin_cos(),
-            };
-            let a = a_i2c(side, trig.delta, trig.beta, &w2i);
-            frames[i] = a;
-            let (sbe, cbe) = trig.beta;
-            // (3.29)/(3.30): left (r sin b, l, -r cos b), right (-r sin b, -l, -r cos b).
-            let ubar = [sg * r * sbe, sg * l_i, -r * cbe];
-            u[i] = mul(&w2i, &ubar);
-            let mut n = a[2];
-            if !self.decrowning {
-                n[0] = 0.0;
-            }
-            normals[i] = n;
             let v = if sg > 0.0 { env.v_left } else { env.v_right };
             let f = ((v - CREEP_SPEED_MIN) / CREEP_SPEED_MIN).clamp(0.0, 1.0);
             fade[i] = f;
-            if f > 0.0 {
-                let motion = WheelsetMotion {
-                    v,
-                    omega_w: s[OMW],
-                    y_dot: yd,
-                    z_dot: z_w_dot,
-                    psi,
-                    psi_dot: psi_abs_dot,
-                    phi,
-                    phi_dot,
+            let cands = match side {
+                Side::Left => &entry.left_candidates,
+                Side::Right => &entry.right_candidates,
+            };
+            for k in 0..2 {
+                gaps[i][k] = cands[k].gap;
+                hertz[i][k] = self.e_star * cands[k].hertz;
+            }
+            let split_ref = if self.two_point {
+                load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR))
+            } else {
+                [1.0, 0.0]
+            };
+            for k in 0..npts {
+                let ws: &WheelScalars = match (self.two_point, side) {
+                    (true, _) => &cands[k].scalars,
+                    (false, Side::Left) => &entry.left,
+                    (false, Side::Right) => &entry.right,
                 };
-                let geo = ContactKinematics {
-                    delta: ws.contact_angle,
-                    r,
-                    s: if self.s0.is_finite() {
-                        ws.roller_radius
-                    } else {
-                        f64::INFINITY
-                    },
-                    l: l_i,
-                    beta,
-                    r0: p.r0,
-                    s0: self.s0,
+                let beta = if self.s0.is_finite() { ws.beta } else { 0.0 };
+                let l_i = p.b_tape + ws.wheel_lateral;
+                let r = ws.rolling_radius;
+                let trig = AngleTrig {
+                    psi: trig_psi,
+                    phi: trig_phi,
+                    beta: beta.sin_cos(),
+                    delta: ws.contact_angle.sin_cos(),
                 };
-                if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
-                    let nref = self.n_prev[i].max(N_FLOOR);
-                    let c = self.laws[i].forces(&xi, nref);
-                    per_n[i] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
-                    xis[i] = xi;
-                    speed[i] = v;
+                let a = a_i2c(side, trig.delta, trig.beta, &w2i);
+                frames[i][k] = a;
+                let (sbe, cbe) = trig.beta;
+                // (3.29)/(3.30): left (r sin b, l, -r cos b), right (-r sin b, -l, -r cos b).
+                let ubar = [sg * r * sbe, sg * l_i, -r * cbe];
+                u[i][k] = mul(&w2i, &ubar);
+                let mut n = a[2];
+                if !self.decrowning {
+                    n[0] = 0.0;
+                }
+                normals[i][k] = n;
+                if f > 0.0 {
+                    let motion = WheelsetMotion {
+                        v,
+                        omega_w: s[OMW],
+                        y_dot: yd,
+                        z_dot: z_w_dot,
+                        psi,
+                        psi_dot: psi_abs_dot,
+                        phi,
+                        phi_dot,
+                    };
+                    let geo = ContactKinematics {
+                        delta: ws.contact_angle,
+                        r,
+                        s: if self.s0.is_finite() {
+                            ws.roller_radius
+                        } else {
+                            f64::INFINITY
+                        },
+                        l: l_i,
+                        beta,
+                        r0: p.r0,
+                        s0: self.s0,
+                    };
+                    if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
+                        let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
+                        let c = self.law(i, k).forces(&xi, nref);
+                        per_n[i][k] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
+                        xis[i][k] = xi;
+                        speed[i] = v;
+                    }
                 }
             }
         }
 
-        // Normal loads from the vertical and roll balance of the constrained wheelset.
-        let mut col = [[0.0; 2]; 2];
+        // Normal loads from the vertical and roll balance of the constrained wheelset: per
+        // point and newton of its load the vertical force and roll moment, summed over the
+        // points with the fractions of the wheel load they carry.
+        let mut cols = [[[0.0; 2]; 2]; 2];
         for i in 0..2 {
-            let a = &frames[i];
-            let t = [
-                per_n[i][0] * a[0][0] + per_n[i][1] * a[1][0],
-                per_n[i][0] * a[0][1] + per_n[i][1] * a[1][1],
-                per_n[i][0] * a[0][2] + per_n[i][1] * a[1][2],
-            ];
-            let f = [
-                normals[i][0] + t[0],
-                normals[i][1] + t[1],
-                normals[i][2] + t[2],
-            ];
-            let m = cross(&u[i], &f);
-            col[i] = [f[2], m[0] + per_n[i][2] * normals[i][0]];
+            for k in 0..npts {
+                let a = &frames[i][k];
+                let pn = &per_n[i][k];
+                let nn = &normals[i][k];
+                let t = [
+                    pn[0] * a[0][0] + pn[1] * a[1][0],
+                    pn[0] * a[0][1] + pn[1] * a[1][1],
+                    pn[0] * a[0][2] + pn[1] * a[1][2],
+                ];
+                let f = [nn[0] + t[0], nn[1] + t[1], nn[2] + t[2]];
+                let m = cross(&u[i][k], &f);
+                cols[i][k] = [f[2], m[0] + pn[2] * nn[0]];
+            }
         }
         let rhs_z = -(susp_f[2] + p.m_w * env.acc_z);
         let rhs_x = -susp_m[0] - p.iy_w * s[OMW] * psi_abs_dot;
-        let det = col[0][0] * col[1][1] - col[1][0] * col[0][1];
-        let mut nl = (rhs_z * col[1][1] - col[1][0] * rhs_x) / det;
-        let mut nr = (col[0][0] * rhs_x - col[0][1] * rhs_z) / det;
-        let mut lift = false;
-        if !(nl.is_finite() && nr.is_finite()) {
-            nl = 0.0;
-            nr = 0.0;
-            lift = true;
-        } else if nl < 0.0 {
-            nl = 0.0;
-            nr = (rhs_z / col[1][0]).max(0.0);
-            lift = true;
-        } else if nr < 0.0 {
-            nr = 0.0;
-            nl = (rhs_z / col[0][0]).max(0.0);
-            lift = true;
+        let mut split = [[1.0, 0.0]; 2];
+        if self.two_point {
+            for i in 0..2 {
+                split[i] = load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR));
+            }
         }
-        let loads_n = [nl, nr];
+        let mut lift = false;
+        let mut loads_n = [0.0; 2];
+        // Two passes with two points: the split at the step's start load, then at the loads.
+        for pass in 0..npts {
+            let mut col = [[0.0; 2]; 2];
+            for i in 0..2 {
+                col[i] = cols[i][0];
+                if split[i][0] != 1.0 {
+                    col[i] = [0.0; 2];
+                    for k in 0..npts {
+                        if split[i][k] > 0.0 {
+                            col[i][0] += split[i][k] * cols[i][k][0];
+                            col[i][1] += split[i][k] * cols[i][k][1];
+                        }
+                    }
+                }
+            }
+            let det = col[0][0] * col[1][1] - col[1][0] * col[0][1];
+            let mut nl = (rhs_z * col[1][1] - col[1][0] * rhs_x) / det;
+            let mut nr = (col[0][0] * rhs_x - col[0][1] * rhs_z) / det;
+            lift = false;
+            if !(nl.is_finite() && nr.is_finite()) {
+                nl = 0.0;
+                nr = 0.0;
+                lift = true;
+            } else if nl < 0.0 {
+                nl = 0.0;
+                nr = (rhs_z / col[1][0]).max(0.0);
+                lift = true;
+            } else if nr < 0.0 {
+                nr = 0.0;
+                nl = (rhs_z / col[0][0]).max(0.0);
+                lift = true;
+            }
+            loads_n = [nl, nr];
+            if pass + 1 < npts {
+                for i in 0..2 {
+                    split[i] = load_split(gaps[i], hertz[i], loads_n[i].max(N_FLOOR));
+                }
+            }
+        }
 
         // Forces and moments of the contacts on the wheelset.
         let mut wheels = [WheelOut::default(); 2];
@@ -586,44 +665,64 @@ impl Mechanics {
         let mut cm = [0.0; 3];
         let mut axle_moment = 0.0;
         for i in 0..2 {
-            let a = &frames[i];
-            let n = loads_n[i];
-            let c = [per_n[i][0] * n, per_n[i][1] * n, per_n[i][2] * n];
-            let t = [
-                c[0] * a[0][0] + c[1] * a[1][0],
-                c[0] * a[0][1] + c[1] * a[1][1],
-                c[0] * a[0][2] + c[1] * a[1][2],
-            ];
-            let nf = [n * normals[i][0], n * normals[i][1], n * normals[i][2]];
-            let f = [nf[0] + t[0], nf[1] + t[1], nf[2] + t[2]];
-            let spin = [
-                c[2] * normals[i][0],
-                c[2] * normals[i][1],
-                c[2] * normals[i][2],
-            ];
-            let mt = cross(&u[i], &t);
-            let mn = cross(&u[i], &nf);
-            for k in 0..3 {
-                cf[k] += f[k];
-                cm[k] += mt[k] + mn[k] + spin[k];
-            }
-            // Spin about the axle: tangential forces and spin moment only (the normal of a surface
-            // of revolution meets its axis).
-            axle_moment += (mt[0] + spin[0]) * axle[0]
-                + (mt[1] + spin[1]) * axle[1]
-                + (mt[2] + spin[2]) * axle[2];
-            wheels[i] = WheelOut {
-                n,
-                force: f,
-                tangential: t,
-                creep: c,
-                xi: xis[i],
+            let mut out = WheelOut {
                 v: speed[i],
                 fade: fade[i],
-                normal_yaw_moment: mn[2],
+                ..WheelOut::default()
             };
+            let mut first = true;
+            for k in 0..npts {
+                let n = split[i][k] * loads_n[i];
+                out.point_n[k] = n;
+                out.point_xi[k] = xis[i][k];
+                if split[i][k] <= 0.0 {
+                    continue;
+                }
+                let a = &frames[i][k];
+                let nn = &normals[i][k];
+                let pn = &per_n[i][k];
+                let c = [pn[0] * n, pn[1] * n, pn[2] * n];
+                let t = [
+                    c[0] * a[0][0] + c[1] * a[1][0],
+                    c[0] * a[0][1] + c[1] * a[1][1],
+                    c[0] * a[0][2] + c[1] * a[1][2],
+                ];
+                let nf = [n * nn[0], n * nn[1], n * nn[2]];
+                let f = [nf[0] + t[0], nf[1] + t[1], nf[2] + t[2]];
+                let spin = [c[2] * nn[0], c[2] * nn[1], c[2] * nn[2]];
+                let mt = cross(&u[i][k], &t);
+                let mn = cross(&u[i][k], &nf);
+                for q in 0..3 {
+                    cf[q] += f[q];
+                    cm[q] += mt[q] + mn[q] + spin[q];
+                }
+                // Spin about the axle: tangential forces and spin moment only (the normal of a
+                // surface of revolution meets its axis).
+                axle_moment += (mt[0] + spin[0]) * axle[0]
+                    + (mt[1] + spin[1]) * axle[1]
+                    + (mt[2] + spin[2]) * axle[2];
+                if first {
+                    out.force = f;
+                    out.tangential = t;
+                    out.creep = c;
+                    out.normal_yaw_moment = mn[2];
+                    out.xi = xis[i][k];
+                    first = false;
+                } else {
+                    for q in 0..3 {
+                        out.force[q] += f[q];
+                        out.tangential[q] += t[q];
+                        out.creep[q] += c[q];
+                    }
+                    out.normal_yaw_moment += mn[2];
+                    if split[i][k] > 0.5 {
+                        out.xi = xis[i][k];
+                    }
+                }
+            }
+            out.n = loads_n[i];
+            wheels[i] = out;
         }
-
         let mut rate = [0.0; NM];
         rate[XW] = s[XWD];
         rate[YW] = yd;
@@ -672,7 +771,17 @@ impl Mechanics {
             if w.fade <= 0.0 || w.v <= 0.0 {
                 continue;
             }
-            let f = self.laws[i].stiffness(w.n) * w.fade;
+            let f = if self.two_point {
+                let mut f = 0.0;
+                for k in 0..2 {
+                    if w.point_n[k] > 0.0 {
+                        f += self.law(i, k).stiffness(w.point_n[k]);
+                    }
+                }
+                f * w.fade
+            } else {
+                self.laws[i].stiffness(w.n) * w.fade
+            };
             let r2 = p.r0 * p.r0;
             let l2 = p.b_tape * p.b_tape;
             let s2 = if self.s0.is_finite() {
@@ -684,6 +793,48 @@ impl Mechanics {
         }
         rate
     }
+}
+
+/// Fractions of a wheel's normal load `n` (N) carried by its two candidate points of gaps `gaps`
+/// (m, from the wheelset's rigid position) and Hertz constants `hertz` (E* kappa, N/m^1.5): by
+/// elastic compatibility each carries `N_k = hertz_k (delta - g_k)_+^(3/2)`, the common
+/// approach delta such that they sum to `n` (Newton from above on the convex, increasing sum:
+/// monotone convergence). A point whose gap exceeds the approach of the other alone carries
+/// exactly nothing: `[1, 0]` or `[0, 1]`. Allocation-free.
+pub fn load_split(gaps: [f64; 2], hertz: [f64; 2], n: f64) -> [f64; 2] {
+    let p = if gaps[1] < gaps[0] { 1 } else { 0 };
+    let q = 1 - p;
+    let mut only = [0.0; 2];
+    only[p] = 1.0;
+    let hp = hertz[p];
+    if !(n > 0.0 && hp > 0.0 && hertz[q] > 0.0) {
+        return only;
+    }
+    let gq = gaps[q] - gaps[p];
+    // Approach of the primary point alone.
+    let d1 = (n / hp).powf(2.0 / 3.0);
+    if !(gq < d1) {
+        return only;
+    }
+    let hq = hertz[q];
+    let mut d = d1;
+    for _ in 0..60 {
+        let eq = (d - gq).max(0.0);
+        let f = hp * d * d.sqrt() + hq * eq * eq.sqrt() - n;
+        let df = 1.5 * (hp * d.sqrt() + hq * eq.sqrt());
+        let step = f / df;
+        d -= step;
+        if !(step.abs() > 1e-13 * d) {
+            break;
+        }
+    }
+    let eq = (d - gq).max(0.0);
+    let np = hp * d * d.sqrt();
+    let nq = hq * eq * eq.sqrt();
+    let mut out = [0.0; 2];
+    out[p] = np / (np + nq);
+    out[q] = nq / (np + nq);
+    out
 }
 
 /// Buffers and settings of the contact core evaluation (allocated once).
@@ -717,8 +868,21 @@ impl ContactCore {
         model: NormalModel,
         mu: f64,
     ) -> Self {
+        Self::new_with(geometry, table, material, model, mu, false)
+    }
+
+    /// As [`ContactCore::new`]; with `two_point` on the sections of both candidate points of
+    /// each wheel (for [`Mechanics::two_point`]; twice the memory and build time).
+    pub fn new_with(
+        geometry: &ContactGeometry,
+        table: &GeometryTable,
+        material: Material,
+        model: NormalModel,
+        mu: f64,
+        two_point: bool,
+    ) -> Self {
         let mut core = Self::with_sections(
-            Arc::new(SectionsTable::build(geometry, table)),
+            Arc::new(SectionsTable::build_with(geometry, table, two_point)),
             material,
             model,
             mu,
@@ -813,32 +977,72 @@ impl ContactCore {
         e: &Eval,
     ) -> Result<(), CoreError> {
         let w = &e.wheels[i];
-        let n = w.n;
-        if n <= 0.0 {
+        if w.n <= 0.0 {
             return Ok(());
         }
-        match (&self.geometry, self.exact_sections) {
-            (Some(geometry), true) => {
-                let ws = match side {
-                    Side::Left => &e.entry.left,
-                    Side::Right => &e.entry.right,
-                };
-                let point = ContactPoint {
-                    wheel_lateral: ws.wheel_lateral,
-                    rail_lateral: ws.rail_lateral,
-                    x: ws.x,
-                    l: mech.p.b_tape + ws.wheel_lateral,
-                    rolling_radius: ws.rolling_radius,
-                    roller_radius: ws.roller_radius,
-                    contact_angle: ws.contact_angle,
-                    contact_angle_track: ws.contact_angle_track,
-                    beta: ws.beta,
-                    theta: 0.0,
-                    gap: 0.0,
-                };
+        if !mech.two_point {
+            self.fill_sections(mech, side, y, psi, e, None);
+            if let Some(law) = self.point_law(&mech.laws[i], w.n, &w.xi, w, side)? {
+                mech.laws[i] = law;
+            }
+            return Ok(());
+        }
+        // A candidate's contact core only where it carries load.
+        let mut result = Ok(());
+        for k in 0..2 {
+            let n = w.point_n[k];
+            if !(n > POINT_CORE_MIN_LOAD) {
+                continue;
+            }
+            self.fill_sections(mech, side, y, psi, e, Some(k));
+            match self.point_law(mech.law(i, k), n, &w.point_xi[k], w, side) {
+                Ok(Some(law)) => {
+                    if k == 0 {
+                        mech.laws[i] = law;
+                    } else {
+                        mech.flange_laws[i] = law;
+                    }
+                }
+                Ok(None) => {}
+                Err(err) => result = Err(err),
+            }
+        }
+        result
+    }
+
+    /// The sections of `side`'s primary point (`candidate` None) or of a candidate into
+    /// `self.sections`.
+    fn fill_sections(
+        &mut self,
+        mech: &Mechanics,
+        side: Side,
+        y: f64,
+        psi: f64,
+        e: &Eval,
+        candidate: Option<usize>,
+    ) {
+        let (ws, cands) = match side {
+            Side::Left => (&e.entry.left, &e.entry.left_candidates),
+            Side::Right => (&e.entry.right, &e.entry.right_candidates),
+        };
+        let point = |ws: &WheelScalars, gap: f64| ContactPoint {
+            wheel_lateral: ws.wheel_lateral,
+            rail_lateral: ws.rail_lateral,
+            x: ws.x,
+            l: mech.p.b_tape + ws.wheel_lateral,
+            rolling_radius: ws.rolling_radius,
+            roller_radius: ws.roller_radius,
+            contact_angle: ws.contact_angle,
+            contact_angle_track: ws.contact_angle_track,
+            beta: ws.beta,
+            theta: 0.0,
+            gap,
+        };
+        match (&self.geometry, self.exact_sections, candidate) {
+            (Some(geometry), true, None) => {
                 *self.sections = geometry.sections_at(
                     side,
-                    &point,
+                    &point(ws, 0.0),
                     None,
                     -y,
                     e.entry.roll,
@@ -847,11 +1051,48 @@ impl ContactCore {
                     mech.table.surface(),
                 );
             }
+            (Some(geometry), true, Some(k)) => {
+                let pts = [
+                    point(&cands[0].scalars, cands[0].gap),
+                    point(&cands[1].scalars, cands[1].gap),
+                ];
+                let other = if candidates_distinct(&pts) {
+                    Some(&pts[1 - k])
+                } else {
+                    None
+                };
+                *self.sections = geometry.sections_at(
+                    side,
+                    &pts[k],
+                    other,
+                    -y,
+                    e.entry.roll,
+                    e.entry.height,
+                    psi,
+                    mech.table.surface(),
+                );
+            }
             // The table's lateral coordinate is -y (towards the right rail).
-            _ => self
+            (_, _, None) => self
                 .sections_table
                 .lookup_into(side, -y, psi, &mut self.sections),
+            (_, _, Some(k)) => {
+                self.sections_table
+                    .lookup_candidate_into(side, k, -y, psi, &mut self.sections)
+            }
         }
+    }
+
+    /// The creep law from the normal problem on `self.sections` at load `n` and FASTSIM at the
+    /// creepages `xi` (`None` when there is no patch; `base` gives the law's other fields).
+    fn point_law(
+        &mut self,
+        base: &CreepLaw,
+        n: f64,
+        xi: &Creepage,
+        w: &WheelOut,
+        side: Side,
+    ) -> Result<Option<CreepLaw>, CoreError> {
         let k = solve_normal_with(
             self.model,
             &self.sections,
@@ -872,9 +1113,9 @@ impl ContactCore {
             Side::Left => 1.0,
         };
         let local = Creepage {
-            xi_x: w.xi.xi_x,
-            xi_y: mirror * w.xi.xi_y,
-            xi_z: mirror * w.xi.xi_z,
+            xi_x: xi.xi_x,
+            xi_y: mirror * xi.xi_y,
+            xi_z: mirror * xi.xi_z,
         };
         let (mut fx, mut fy, mut mz) = (0.0, 0.0, 0.0);
         let mut main = 0;
@@ -888,11 +1129,11 @@ impl ContactCore {
             mz += mirror * t.mz;
         }
         if k == 0 {
-            return Ok(());
+            return Ok(None);
         }
         let pm = &self.patches[main];
         let coef = KalkerTable::get()?.lookup(pm.a / pm.b, self.material.poisson_ratio)?;
-        let law = &mut mech.laws[i];
+        let mut law = *base;
         law.n_ref = n;
         law.c_ref = (pm.a * pm.b).sqrt();
         law.c11 = coef.c11;
@@ -901,12 +1142,15 @@ impl ContactCore {
         law.c33 = coef.c33;
         law.correction = [0.0; 3];
         if w.fade > 0.0 {
-            let lin = law.linear(&w.xi, n);
+            let lin = law.linear(xi, n);
             law.correction = [(fx - lin[0]) / n, (fy - lin[1]) / n, (mz - lin[2]) / n];
         }
-        Ok(())
+        Ok(Some(law))
     }
 }
+
+/// Least load (N) of a candidate point for its contact core to run.
+const POINT_CORE_MIN_LOAD: f64 = 1.0;
 
 /// One classical RK4 step `h` of `x' = f(x)` on a fixed-size state.
 #[inline]

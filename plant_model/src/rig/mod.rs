@@ -138,6 +138,10 @@ pub struct RigOptions {
     /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
     /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
     pub exact_sections: bool,
+    /// Quasi-elastic two-point contact: each wheel's load split between a tread-side and a
+    /// flange-side candidate point by elastic compatibility (`rig::mechanics` module doc;
+    /// `geometry` module doc, "Two candidate points"); off: all on the rigid contact point.
+    pub two_point: bool,
     /// Sensor models and the noise seed.
     pub sensors: SensorModels,
     pub seed: u64,
@@ -153,6 +157,7 @@ impl Default for RigOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
+            two_point: true,
             sensors: SensorModels::exact(),
             seed: 0,
         }
@@ -339,11 +344,13 @@ impl RigPlant {
             .normal_model
             .unwrap_or_else(|| crate::setup::normal_model(rig));
         let geometry = crate::setup::contact_geometry(rig)?;
-        let mut core = ContactCore::new(&geometry, &table, material, model, mu);
+        let mut core =
+            ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
         core.discretisation = options.discretisation;
         core.exact_sections = options.exact_sections;
         let mut mech = Mechanics::new(p, table, mu, &material);
         mech.decrowning = options.decrowning;
+        mech.two_point = options.two_point;
         let a = &c.actuators;
         let vertical = [
             Hydraulic::from_config(&a.vertical_left, 0.5 * p.m_b)?,
