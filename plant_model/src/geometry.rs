@@ -726,10 +726,7 @@ impl ContactGeometry {
             candidates[k] = match m {
                 Some(m) if m.s == minima[0].s => first,
                 Some(m) => self.point(pose, side, surface, &m, height),
-                None => ContactPoint {
-                    gap: FAR,
-                    ..first
-                },
+                None => ContactPoint { gap: FAR, ..first },
             };
         }
         let mut wc = WheelContact {
@@ -1171,8 +1168,7 @@ impl ContactGeometry {
         let sec = self.candidate_sections(c, side, k);
         let (a, b) = crate::contact::hertz::curvatures(&sec);
         let m = crate::contact::Material::STEEL;
-        let sol =
-            crate::contact::hertz::solve_curvatures(a, b, HERTZ_REFERENCE_LOAD, &m).ok()?;
+        let sol = crate::contact::hertz::solve_curvatures(a, b, HERTZ_REFERENCE_LOAD, &m).ok()?;
         let kappa = HERTZ_REFERENCE_LOAD / (m.contact_modulus() * sol.penetration.powf(1.5));
         kappa.is_finite().then_some(kappa)
     }
@@ -1410,9 +1406,19 @@ impl SectionsTable {
                         } else {
                             None
                         };
-                        geometry.sections_at(side, &pts[k], other, y, e.roll, e.height, psi, surface)
+                        geometry
+                            .sections_at(side, &pts[k], other, y, e.roll, e.height, psi, surface)
                     } else {
-                        geometry.sections_at(side, &point(ws, 0.0), None, y, e.roll, e.height, psi, surface)
+                        geometry.sections_at(
+                            side,
+                            &point(ws, 0.0),
+                            None,
+                            y,
+                            e.roll,
+                            e.height,
+                            psi,
+                            surface,
+                        )
                     };
                     y0 = s.y0;
                     data.extend_from_slice(&s.z_wheel);

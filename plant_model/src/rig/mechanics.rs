@@ -801,6 +801,8 @@ impl Mechanics {
 /// approach delta such that they sum to `n` (Newton from above on the convex, increasing sum:
 /// monotone convergence). A point whose gap exceeds the approach of the other alone carries
 /// exactly nothing: `[1, 0]` or `[0, 1]`. Allocation-free.
+// Negated comparisons on purpose: they reject NaN along with out-of-range values.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn load_split(gaps: [f64; 2], hertz: [f64; 2], n: f64) -> [f64; 2] {
     let p = if gaps[1] < gaps[0] { 1 } else { 0 };
     let q = 1 - p;
@@ -991,7 +993,7 @@ impl ContactCore {
         let mut result = Ok(());
         for k in 0..2 {
             let n = w.point_n[k];
-            if !(n > POINT_CORE_MIN_LOAD) {
+            if n.is_nan() || n <= POINT_CORE_MIN_LOAD {
                 continue;
             }
             self.fill_sections(mech, side, y, psi, e, Some(k));
@@ -1178,4 +1180,65 @@ pub fn rk4<const N: usize>(
         out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::load_split;
+
+    /// E* kappa of a typical tread (1e11 N/m^1.5: 110 kN at an approach of about 0.05 mm).
+    const H: f64 = 1.0e11;
+
+    #[test]
+    fn load_split_single_point_limit_is_exact() {
+        // The other point's gap beyond the approach of the primary alone: nothing on it.
+        let d1 = (110e3 / H).powf(2.0 / 3.0);
+        for g in [d1 * 1.0001, 1e-3, 1.0] {
+            assert_eq!(load_split([0.0, g], [H, 0.5 * H], 110e3), [1.0, 0.0]);
+            assert_eq!(load_split([g, 0.0], [0.5 * H, H], 110e3), [0.0, 1.0]);
+        }
+    }
+
+    #[test]
+    fn load_split_rigid_two_point_contact_loads_both_by_hertz() {
+        // Both touch (g = 0): N_k ~ kappa_k, the common approach carries the sum.
+        let w = load_split([0.0, 0.0], [H, 3.0 * H], 100e3);
+        assert!(
+            (w[0] - 0.25).abs() < 1e-12 && (w[1] - 0.75).abs() < 1e-12,
+            "{w:?}"
+        );
+        // A small gap: both loaded, the nearer more, compatibility holds.
+        let (g, n) = (1e-5, 100e3);
+        let w = load_split([0.0, g], [H, H], n);
+        assert!(w[0] > w[1] && w[1] > 0.0, "{w:?}");
+        let d0 = (w[0] * n / H).powf(2.0 / 3.0);
+        let d1 = (w[1] * n / H).powf(2.0 / 3.0);
+        assert!(
+            (d0 - (d1 + g)).abs() < 1e-12,
+            "approaches {d0} and {d1} + {g}"
+        );
+        assert!((w[0] + w[1] - 1.0).abs() < 1e-15);
+    }
+
+    /// The secondary's share grows continuously as its gap closes: steps of 0.01 um in the gap
+    /// change the fractions by less than 1e-3.
+    #[test]
+    fn load_split_is_continuous_in_the_gap() {
+        let n = 110e3;
+        let mut prev = load_split([0.0, 2e-4], [H, 2.0 * H], n);
+        for i in (0..=20_000).rev() {
+            let g = 1e-8 * i as f64;
+            let w = load_split([0.0, g], [H, 2.0 * H], n);
+            assert!(
+                (w[1] - prev[1]).abs() < 1e-3,
+                "gap {g}: {w:?} after {prev:?}"
+            );
+            assert!(w[1] >= prev[1]);
+            prev = w;
+        }
+        // Mirror: swapping the points swaps the fractions.
+        let a = load_split([0.0, 3e-5], [H, 2.0 * H], n);
+        let b = load_split([3e-5, 0.0], [2.0 * H, H], n);
+        assert_eq!(a, [b[1], b[0]]);
+    }
 }
