@@ -51,12 +51,18 @@ use thiserror::Error;
 pub const TWO_POINT_GAP: f64 = 5e-5;
 /// Least distance along the wheel profile (m) between two contact points of one wheel.
 pub const MIN_POINT_SPACING: f64 = 2e-3;
-/// Contact angle (rad) of the wheel profile at the split between the tread side and the flange
-/// side of the two candidate points ([`ContactGeometry::flange_split`]). On S1002 the rigid
-/// contact jumps from about 0.3 rad (flange root) to about 0.8 rad (flange): profile points in
-/// between never touch, so a split there keeps each side's lowest point a continuous function
-/// of (y, psi) across the jump.
-pub const FLANGE_SPLIT_ANGLE: f64 = 0.55;
+/// Least half width of a candidate's section window towards another candidate, m: the reach of
+/// Hertz's secant at a conformal point ([`crate::contact::hertz::SECANT_HALF_WIDTH`]) plus 1 mm.
+pub const CANDIDATE_MIN_HALF_WIDTH: f64 = 0.025;
+/// Candidate points per wheel (module doc, "Candidate points").
+pub const NCAND: usize = 3;
+/// Lateral displacements (m) of the zero-yaw sweep that finds where the rigid contact jumps
+/// along the wheel profile towards the flange ([`ContactGeometry::splits`]): 2..12 mm every
+/// 0.05 mm (from 2 mm: the two crests of the centred conformal contact stay one point, their
+/// conformal patches the normal problem's, as on the single-point path).
+const SPLIT_SWEEP_MIN: f64 = 0.002;
+const SPLIT_SWEEP_MAX: f64 = 0.012;
+const SPLIT_SWEEP_STEP: f64 = 5e-5;
 /// Scan step over the wheel profile, m.
 const SCAN_STEP: f64 = 2.5e-4;
 /// Half width of a lateral section window, m (less when another point of the same wheel is
@@ -145,11 +151,12 @@ pub struct WheelContact {
     pub points: [ContactPoint; 2],
     /// 1 or 2.
     pub n_points: usize,
-    /// The candidate points of the quasi-elastic two-point model (module doc, "Two candidate
-    /// points"): index 0 the lowest point of the tread side of the wheel profile (S >=
-    /// [`ContactGeometry::flange_split`]), index 1 that of the flange side, each with its gap
-    /// from the wheelset's rigid position (one of them is the contact, gap 0).
-    pub candidates: [ContactPoint; 2],
+    /// The candidate points of the quasi-elastic multi-point model (module doc, "Candidate
+    /// points"): index k the lowest point of region k of the wheel profile between the
+    /// [`ContactGeometry::splits`] (0 the tread, then towards the flange), each with its gap
+    /// from the wheelset's rigid position (one of them is the contact, gap 0; an empty region's
+    /// candidate has gap [`FAR`]).
+    pub candidates: [ContactPoint; NCAND],
 }
 
 impl WheelContact {
@@ -249,9 +256,9 @@ pub struct ContactGeometry {
     /// Depth d_c of the nominal (centred) contact point below the rail/roller top, m (see the
     /// module doc): a roller of nominal radius s0 has radius s0 + d_c at its top.
     nominal_depth: f64,
-    /// Wheel profile position S (m) that splits the tread side from the flange side
-    /// ([`FLANGE_SPLIT_ANGLE`]).
-    flange_split: f64,
+    /// Wheel profile positions S (m) that split the candidates' regions, decreasing (towards
+    /// the flange); unused ones at the profile's inner end.
+    splits: [f64; NCAND - 1],
 }
 
 impl ContactGeometry {
@@ -303,9 +310,9 @@ impl ContactGeometry {
             b: setup.tape_circle_half_distance(),
             rail_offset: 0.5 * setup.gauge - ug,
             nominal_depth: 0.0,
-            flange_split: 0.0,
+            splits: [wheel.range().0; NCAND - 1],
         };
-        g.flange_split = g.find_flange_split()?;
+        g.splits = g.find_splits()?;
         // Nominal contact point: the centred wheelset at zero yaw, where rail and roller give the
         // same rigid contact (section 3.3), so the rail case fixes it for every roller radius.
         let centred = g.solve(0.0, 0.0, Roll::Equilibrium, Surface::Rail)?;
@@ -313,26 +320,40 @@ impl ContactGeometry {
         Ok(g)
     }
 
-    /// Wheel profile position S (m, from the tape circle, positive outwards) of the split between
-    /// the tread side (S >= split) and the flange side of the two candidate points: the first
-    /// point inwards from the tape circle where the profile's contact angle reaches
-    /// [`FLANGE_SPLIT_ANGLE`].
-    pub fn flange_split(&self) -> f64 {
-        self.flange_split
+    /// Wheel profile positions S (m, from the tape circle, positive outwards; decreasing) that
+    /// split the profile into the candidates' regions: the middles of the jumps of the rigid
+    /// contact along the profile (by more than [`MIN_POINT_SPACING`]) as the wheelset at zero
+    /// yaw moves towards the flange over 2..12 mm on the rail (the largest
+    /// `NCAND - 1` jumps; unused splits at the profile's inner end). The profile between the
+    /// two ends of a jump never touches, so each region's lowest point is a continuous
+    /// function of (y, psi) there.
+    pub fn splits(&self) -> [f64; NCAND - 1] {
+        self.splits
     }
 
-    fn find_flange_split(&self) -> Result<f64, GeometryError> {
-        let (lo, _) = self.wheel.range();
-        let mut s = 0.0;
-        while s > lo {
-            if (-self.wheel.eval(s).dz).atan() >= FLANGE_SPLIT_ANGLE {
-                return Ok(s);
+    fn find_splits(&self) -> Result<[f64; NCAND - 1], GeometryError> {
+        let mut jumps: Vec<(f64, f64)> = Vec::new();
+        let n = ((SPLIT_SWEEP_MAX - SPLIT_SWEEP_MIN) / SPLIT_SWEEP_STEP).round() as usize;
+        let mut prev: Option<f64> = None;
+        for i in 0..=n {
+            let y = SPLIT_SWEEP_MIN + SPLIT_SWEEP_STEP * i as f64;
+            // The right wheel moves towards its flange as y grows.
+            let c = self.solve(y, 0.0, Roll::Equilibrium, Surface::Rail)?;
+            let s = c.right.primary().wheel_lateral;
+            if let Some(p) = prev
+                && p - s > MIN_POINT_SPACING
+            {
+                jumps.push((p - s, 0.5 * (p + s)));
             }
-            s -= 1e-5;
+            prev = Some(s);
         }
-        Err(GeometryError::Setup(format!(
-            "the wheel profile's contact angle does not reach {FLANGE_SPLIT_ANGLE} rad"
-        )))
+        jumps.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out = [self.wheel.range().0; NCAND - 1];
+        for (o, j) in out.iter_mut().zip(jumps.iter()) {
+            *o = j.1;
+        }
+        out.sort_by(|a, b| b.total_cmp(a));
+        Ok(out)
     }
 
     /// Depth d_c (m) below the rail/roller top of the nominal contact point, the rigid contact of
@@ -712,16 +733,21 @@ impl ContactGeometry {
         yawed: bool,
     ) -> WheelContact {
         let first = self.point(pose, side, surface, &minima[0], height);
-        let mut candidates = [first; 2];
-        let split = self.flange_split;
+        let mut candidates = [first; NCAND];
         let (lo, hi) = self.wheel.range();
-        for (k, (a, b)) in [(split, hi), (lo, split)].into_iter().enumerate() {
+        for k in 0..NCAND {
+            let b = if k == 0 { hi } else { self.splits[k - 1] };
+            let a = if k + 1 == NCAND { lo } else { self.splits[k] };
             let inside = |m: &&Slice| m.s >= a && m.s <= b;
             // The lowest local minimum in the region (the contact itself when it lies there),
             // else the region's lowest point (at its border).
-            let m = match minima.iter().find(inside) {
-                Some(m) => Some(*m),
-                None => self.region_minimum(pose, side, surface, a, b, yawed),
+            let m = if b - a < SCAN_STEP {
+                None
+            } else {
+                match minima.iter().find(inside) {
+                    Some(m) => Some(*m),
+                    None => self.region_minimum(pose, side, surface, a, b, yawed),
+                }
             };
             candidates[k] = match m {
                 Some(m) if m.s == minima[0].s => first,
@@ -850,6 +876,24 @@ impl ContactGeometry {
         psi: f64,
         surface: Surface,
     ) -> LocalSections {
+        self.sections_cut(side, p, &[other], 0.0, y, roll, height, psi, surface)
+    }
+
+    /// As [`ContactGeometry::sections_at`], the window cut at half the distance to each of
+    /// `others` on its side, but not below `min_half` (m). Allocation-free.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sections_cut(
+        &self,
+        side: Side,
+        p: &ContactPoint,
+        others: &[Option<&ContactPoint>],
+        min_half: f64,
+        y: f64,
+        roll: f64,
+        height: f64,
+        psi: f64,
+        surface: Surface,
+    ) -> LocalSections {
         let sigma = side.sigma();
         let (sf, cf) = roll.sin_cos();
         let r0 = self.setup.wheel_radius;
@@ -877,10 +921,10 @@ impl ContactGeometry {
         let n = [slope / norm, 1.0 / norm];
         // Window.
         let (mut w_minus, mut w_plus) = (SECTION_HALF_WIDTH, SECTION_HALF_WIDTH);
-        if let Some(o) = other {
+        for o in others.iter().flatten() {
             let (oo, _) = wheel_pt(o.wheel_lateral);
             let d = [oo[0] - ow[0], oo[1] - ow[1]];
-            let half = 0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt();
+            let half = (0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt()).max(min_half);
             if d[0] * t[0] + d[1] * t[1] > 0.0 {
                 w_plus = w_plus.min(half);
             } else {
@@ -1056,13 +1100,13 @@ pub struct TableEntry {
     pub roll: f64,
     pub l: f64,
     /// The two candidate points of each wheel (tread side, flange side).
-    pub right_candidates: [Candidate; 2],
-    pub left_candidates: [Candidate; 2],
+    pub right_candidates: [Candidate; NCAND],
+    pub left_candidates: [Candidate; NCAND],
 }
 
 /// Scalars per candidate in the packed node: 8 of [`WheelScalars`], gap, Hertz factor.
 const NC: usize = 10;
-const NF: usize = 19 + 4 * NC;
+const NF: usize = 19 + 2 * NCAND * NC;
 
 fn scalars(p: &ContactPoint) -> [f64; 8] {
     [
@@ -1081,8 +1125,8 @@ fn scalars(p: &ContactPoint) -> [f64; 8] {
     ]
 }
 
-/// `hertz`: the Hertz factors of the candidates, (right 0, right 1, left 0, left 1).
-fn pack(c: &WheelsetContact, hertz: [f64; 4]) -> [f64; NF] {
+/// `hertz`: the Hertz factors of the candidates, right then left.
+fn pack(c: &WheelsetContact, hertz: [f64; 2 * NCAND]) -> [f64; NF] {
     let (r, l) = (scalars(c.right.primary()), scalars(c.left.primary()));
     let mut out = [0.0; NF];
     out[..8].copy_from_slice(&r);
@@ -1090,13 +1134,8 @@ fn pack(c: &WheelsetContact, hertz: [f64; 4]) -> [f64; NF] {
     out[16] = c.height;
     out[17] = c.roll;
     out[18] = c.l;
-    let cands = [
-        &c.right.candidates[0],
-        &c.right.candidates[1],
-        &c.left.candidates[0],
-        &c.left.candidates[1],
-    ];
-    for (m, p) in cands.into_iter().enumerate() {
+    let cands = c.right.candidates.iter().chain(c.left.candidates.iter());
+    for (m, p) in cands.enumerate() {
         let o = 19 + m * NC;
         out[o..o + 8].copy_from_slice(&scalars(p));
         out[o + 8] = p.gap;
@@ -1130,34 +1169,45 @@ fn unpack(v: &[f64; NF], rail: bool) -> TableEntry {
         height: v[16],
         roll: v[17],
         l: v[18],
-        right_candidates: [c(0), c(1)],
-        left_candidates: [c(2), c(3)],
+        right_candidates: std::array::from_fn(c),
+        left_candidates: std::array::from_fn(|k| c(NCAND + k)),
     }
 }
 
 /// Reference load of the Hertz factors, N (the factor does not depend on it).
 const HERTZ_REFERENCE_LOAD: f64 = 1.0e5;
 
-/// Whether the two candidates of a wheel are distinct contact points (each one's sections are
-/// then cut at half the distance to the other).
-pub fn candidates_distinct(c: &[ContactPoint; 2]) -> bool {
-    c[0].gap < FAR
-        && c[1].gap < FAR
-        && (c[0].wheel_lateral - c[1].wheel_lateral).abs() > MIN_POINT_SPACING
+/// The other candidates of a wheel that cut candidate `k`'s sections (at half the distance):
+/// those in use (gap below [`FAR`]) more than [`MIN_POINT_SPACING`] away on the profile.
+pub fn cutting_candidates(c: &[ContactPoint; NCAND], k: usize) -> [Option<&ContactPoint>; NCAND] {
+    let mut out = [None; NCAND];
+    if c[k].gap >= FAR {
+        return out;
+    }
+    for (j, o) in c.iter().enumerate() {
+        if j != k && o.gap < FAR && (o.wheel_lateral - c[k].wheel_lateral).abs() > MIN_POINT_SPACING
+        {
+            out[j] = Some(o);
+        }
+    }
+    out
 }
 
 impl ContactGeometry {
     /// Sections of candidate `k` of `side` at the rigid contact `c` (cut towards the other
-    /// candidate when they are distinct).
+    /// candidates in use).
     pub fn candidate_sections(&self, c: &WheelsetContact, side: Side, k: usize) -> LocalSections {
         let cands = &c.wheel(side).candidates;
-        let other = if candidates_distinct(cands) {
-            Some(&cands[1 - k])
-        } else {
-            None
-        };
-        self.sections_at(
-            side, &cands[k], other, c.y, c.roll, c.height, c.psi, c.surface,
+        self.sections_cut(
+            side,
+            &cands[k],
+            &cutting_candidates(cands, k),
+            CANDIDATE_MIN_HALF_WIDTH,
+            c.y,
+            c.roll,
+            c.height,
+            c.psi,
+            c.surface,
         )
     }
 
@@ -1173,21 +1223,22 @@ impl ContactGeometry {
         kappa.is_finite().then_some(kappa)
     }
 
-    fn hertz_factors(&self, c: &WheelsetContact) -> [f64; 4] {
-        let mut out = [0.0; 4];
+    fn hertz_factors(&self, c: &WheelsetContact) -> [f64; 2 * NCAND] {
+        let mut out = [0.0; 2 * NCAND];
         for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
-            let h0 = self.candidate_hertz(c, side, 0);
-            let h1 = self.candidate_hertz(c, side, 1);
-            // A point without a Hertzian neighbourhood takes the other's factor.
-            let (h0, h1) = match (h0, h1) {
-                (Some(a), Some(b)) => (a, b),
-                (Some(a), None) => (a, a),
-                (None, Some(b)) => (b, b),
-                // Of a 0.3 m sphere on a plane.
-                (None, None) => (0.73, 0.73),
-            };
-            out[2 * w] = h0;
-            out[2 * w + 1] = h1;
+            let h: [Option<f64>; NCAND] = std::array::from_fn(|k| {
+                if c.wheel(side).candidates[k].gap < FAR {
+                    self.candidate_hertz(c, side, k)
+                } else {
+                    None
+                }
+            });
+            // A point without a Hertzian neighbourhood takes the first Hertzian one's factor
+            // (of a 0.3 m sphere on a plane if none).
+            let fallback = h.iter().flatten().next().copied().unwrap_or(0.73);
+            for k in 0..NCAND {
+                out[w * NCAND + k] = h[k].unwrap_or(fallback);
+            }
         }
         out
     }
@@ -1342,7 +1393,7 @@ pub struct SectionsTable {
     /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller;
     /// and y0 with candidates).
     arrays: usize,
-    /// Points per wheel and node: 1 (the primary) or 2 (the candidates).
+    /// Points per wheel and node: 1 (the primary) or [`NCAND`] (the candidates).
     slots: usize,
     /// Node-major, then slot, then wheel (right, left), then array, then sample.
     data: Vec<f64>,
@@ -1357,15 +1408,15 @@ impl SectionsTable {
         Self::build_with(geometry, table, false)
     }
 
-    /// With `candidates`, the sections of both candidate points of each wheel (tread side,
-    /// flange side; each cut at half the distance to the other when they are distinct) instead
+    /// With `candidates`, the sections of the [`NCAND`] candidate points of each wheel (each
+    /// cut at half the distance to the others in use) instead
     /// of the primary point's, for [`SectionsTable::lookup_candidate_into`].
     pub fn build_with(geometry: &ContactGeometry, table: &GeometryTable, candidates: bool) -> Self {
         let grid = table.grid;
         let surface = table.surface;
         let rail = surface == Surface::Rail;
         let arrays = if rail { 3 } else { 4 } + usize::from(candidates);
-        let slots = if candidates { 2 } else { 1 };
+        let slots = if candidates { NCAND } else { 1 };
         let stride = 2 * slots * arrays * SECTION_SAMPLES;
         let mut data = Vec::with_capacity(table.nodes.len() * stride);
         let mut contact_angle = Vec::with_capacity(table.nodes.len() * slots);
@@ -1397,17 +1448,19 @@ impl SectionsTable {
                         Side::Left => (&e.left, &e.left_candidates),
                     };
                     let s = if candidates {
-                        let pts = [
-                            point(&cands[0].scalars, cands[0].gap),
-                            point(&cands[1].scalars, cands[1].gap),
-                        ];
-                        let other = if candidates_distinct(&pts) {
-                            Some(&pts[1 - k])
-                        } else {
-                            None
-                        };
-                        geometry
-                            .sections_at(side, &pts[k], other, y, e.roll, e.height, psi, surface)
+                        let pts: [ContactPoint; NCAND] =
+                            std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
+                        geometry.sections_cut(
+                            side,
+                            &pts[k],
+                            &cutting_candidates(&pts, k),
+                            CANDIDATE_MIN_HALF_WIDTH,
+                            y,
+                            e.roll,
+                            e.height,
+                            psi,
+                            surface,
+                        )
                     } else {
                         geometry.sections_at(
                             side,
@@ -1468,7 +1521,7 @@ impl SectionsTable {
         self.lookup_slot_into(side, 0, y, psi, out);
     }
 
-    /// The sections of candidate `k` (0 tread side, 1 flange side) of `side` at (y, psi) on a
+    /// The sections of candidate `k` (0 the tread, towards the flange) of `side` at (y, psi) on a
     /// table built with candidates (on a table of primary points: the primary's). Blended from
     /// the four nodes around it, their windows (y0) too. Allocation-free.
     pub fn lookup_candidate_into(
@@ -1529,7 +1582,7 @@ impl SectionsTable {
             }
         };
         let roller = self.surface != Surface::Rail;
-        if self.slots == 2 {
+        if self.slots > 1 {
             blend(self.arrays - 1, &mut out.y0);
         } else {
             out.y0 = self.y0;

@@ -93,8 +93,8 @@ use crate::contact::normal::{Discretisation, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    ContactGeometry, ContactPoint, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
-    candidates_distinct,
+    ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
+    WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
@@ -289,9 +289,9 @@ pub struct WheelOut {
     pub normal_yaw_moment: f64,
     /// Normal load of each point, N: (primary, 0), or with `two_point` (tread-side candidate,
     /// flange-side candidate); they sum to `n`.
-    pub point_n: [f64; 2],
+    pub point_n: [f64; NCAND],
     /// Creepages of each point.
-    pub point_xi: [Creepage; 2],
+    pub point_xi: [Creepage; NCAND],
 }
 
 /// One evaluation of the right-hand side.
@@ -388,8 +388,8 @@ pub struct Mechanics {
     /// The creep laws of the left and right wheel (of the primary point, or with `two_point`
     /// of the tread-side candidate).
     pub laws: [CreepLaw; 2],
-    /// With `two_point`, the creep laws of the flange-side candidates.
-    pub flange_laws: [CreepLaw; 2],
+    /// With `two_point`, the creep laws of the other candidates (1..NCAND) of each wheel.
+    pub flange_laws: [[CreepLaw; NCAND - 1]; 2],
     /// Normal loads at the start of the step (for the per-newton creep forces).
     pub n_prev: [f64; 2],
     /// Quasi-elastic two-point contact (module doc): each wheel's load split between its two
@@ -425,7 +425,7 @@ impl Mechanics {
             decrowning: true,
             clamp_bogie: false,
             laws: [law; 2],
-            flange_laws: [law; 2],
+            flange_laws: [[law; NCAND - 1]; 2],
             n_prev: [w; 2],
             two_point: false,
             e_star: material.contact_modulus(),
@@ -438,7 +438,7 @@ impl Mechanics {
         if k == 0 {
             &self.laws[i]
         } else {
-            &self.flange_laws[i]
+            &self.flange_laws[i][k - 1]
         }
     }
 
@@ -501,17 +501,19 @@ impl Mechanics {
         let (trig_psi, trig_phi) = (psi.sin_cos(), phi.sin_cos());
         let w2i = a_w2i(trig_psi, trig_phi);
         let axle = [w2i[0][1], w2i[1][1], w2i[2][1]];
-        let npts = if self.two_point { 2 } else { 1 };
-        let mut frames = [[[[0.0; 3]; 3]; 2]; 2];
-        let mut u = [[[0.0; 3]; 2]; 2];
-        let mut per_n = [[[0.0; 3]; 2]; 2];
+        let npts = if self.two_point { NCAND } else { 1 };
+        let mut frames = [[[[0.0; 3]; 3]; NCAND]; 2];
+        let mut u = [[[0.0; 3]; NCAND]; 2];
+        let mut per_n = [[[0.0; 3]; NCAND]; 2];
         let mut fade = [0.0; 2];
         let mut speed = [0.0; 2];
-        let mut xis = [[Creepage::default(); 2]; 2];
-        let mut normals = [[[0.0; 3]; 2]; 2];
+        let mut xis = [[Creepage::default(); NCAND]; 2];
+        let mut normals = [[[0.0; 3]; NCAND]; 2];
         // Gaps and Hertz constants E* kappa of the candidates.
-        let mut gaps = [[0.0; 2]; 2];
-        let mut hertz = [[0.0; 2]; 2];
+        let mut gaps = [[0.0; NCAND]; 2];
+        let mut hertz = [[0.0; NCAND]; 2];
+        let mut single = [0.0; NCAND];
+        single[0] = 1.0;
         for (i, &(side, sg)) in SIDES.iter().enumerate() {
             let v = if sg > 0.0 { env.v_left } else { env.v_right };
             let f = ((v - CREEP_SPEED_MIN) / CREEP_SPEED_MIN).clamp(0.0, 1.0);
@@ -520,14 +522,14 @@ impl Mechanics {
                 Side::Left => &entry.left_candidates,
                 Side::Right => &entry.right_candidates,
             };
-            for k in 0..2 {
+            for k in 0..NCAND {
                 gaps[i][k] = cands[k].gap;
                 hertz[i][k] = self.e_star * cands[k].hertz;
             }
             let split_ref = if self.two_point {
                 load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR))
             } else {
-                [1.0, 0.0]
+                single
             };
             for k in 0..npts {
                 let ws: &WheelScalars = match (self.two_point, side) {
@@ -593,7 +595,7 @@ impl Mechanics {
         // Normal loads from the vertical and roll balance of the constrained wheelset: per
         // point and newton of its load the vertical force and roll moment, summed over the
         // points with the fractions of the wheel load they carry.
-        let mut cols = [[[0.0; 2]; 2]; 2];
+        let mut cols = [[[0.0; 2]; NCAND]; 2];
         for i in 0..2 {
             for k in 0..npts {
                 let a = &frames[i][k];
@@ -611,7 +613,7 @@ impl Mechanics {
         }
         let rhs_z = -(susp_f[2] + p.m_w * env.acc_z);
         let rhs_x = -susp_m[0] - p.iy_w * s[OMW] * psi_abs_dot;
-        let mut split = [[1.0, 0.0]; 2];
+        let mut split = [single; 2];
         if self.two_point {
             for i in 0..2 {
                 split[i] = load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR));
@@ -773,7 +775,7 @@ impl Mechanics {
             }
             let f = if self.two_point {
                 let mut f = 0.0;
-                for k in 0..2 {
+                for k in 0..NCAND {
                     if w.point_n[k] > 0.0 {
                         f += self.law(i, k).stiffness(w.point_n[k]);
                     }
@@ -795,47 +797,72 @@ impl Mechanics {
     }
 }
 
-/// Fractions of a wheel's normal load `n` (N) carried by its two candidate points of gaps `gaps`
+/// Fractions of a wheel's normal load `n` (N) carried by its candidate points of gaps `gaps`
 /// (m, from the wheelset's rigid position) and Hertz constants `hertz` (E* kappa, N/m^1.5): by
 /// elastic compatibility each carries `N_k = hertz_k (delta - g_k)_+^(3/2)`, the common
 /// approach delta such that they sum to `n` (Newton from above on the convex, increasing sum:
-/// monotone convergence). A point whose gap exceeds the approach of the other alone carries
-/// exactly nothing: `[1, 0]` or `[0, 1]`. Allocation-free.
+/// monotone convergence). Points whose gaps exceed the approach of the lowest one alone carry
+/// exactly nothing (fractions exactly 1 and 0). Allocation-free.
 // Negated comparisons on purpose: they reject NaN along with out-of-range values.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
-pub fn load_split(gaps: [f64; 2], hertz: [f64; 2], n: f64) -> [f64; 2] {
-    let p = if gaps[1] < gaps[0] { 1 } else { 0 };
-    let q = 1 - p;
-    let mut only = [0.0; 2];
+pub fn load_split<const K: usize>(gaps: [f64; K], hertz: [f64; K], n: f64) -> [f64; K] {
+    let mut p = 0;
+    for k in 1..K {
+        if gaps[k] < gaps[p] {
+            p = k;
+        }
+    }
+    let mut only = [0.0; K];
     only[p] = 1.0;
     let hp = hertz[p];
-    if !(n > 0.0 && hp > 0.0 && hertz[q] > 0.0) {
+    if !(n > 0.0 && hp > 0.0) {
         return only;
     }
-    let gq = gaps[q] - gaps[p];
-    // Approach of the primary point alone.
+    // Approach of the lowest point alone; gaps relative to it.
     let d1 = (n / hp).powf(2.0 / 3.0);
-    if !(gq < d1) {
+    let mut g = [0.0; K];
+    let mut others = false;
+    for k in 0..K {
+        g[k] = gaps[k] - gaps[p];
+        if k != p && g[k] < d1 && hertz[k] > 0.0 {
+            others = true;
+        } else if k != p {
+            g[k] = f64::INFINITY;
+        }
+    }
+    if !others {
         return only;
     }
-    let hq = hertz[q];
     let mut d = d1;
     for _ in 0..60 {
-        let eq = (d - gq).max(0.0);
-        let f = hp * d * d.sqrt() + hq * eq * eq.sqrt() - n;
-        let df = 1.5 * (hp * d.sqrt() + hq * eq.sqrt());
+        let (mut f, mut df) = (-n, 0.0);
+        for k in 0..K {
+            let e = d - g[k];
+            if e > 0.0 {
+                let r = e.sqrt();
+                f += hertz[k] * e * r;
+                df += 1.5 * hertz[k] * r;
+            }
+        }
         let step = f / df;
         d -= step;
         if !(step.abs() > 1e-13 * d) {
             break;
         }
     }
-    let eq = (d - gq).max(0.0);
-    let np = hp * d * d.sqrt();
-    let nq = hq * eq * eq.sqrt();
-    let mut out = [0.0; 2];
-    out[p] = np / (np + nq);
-    out[q] = nq / (np + nq);
+    let mut loads = [0.0; K];
+    let mut sum = 0.0;
+    for k in 0..K {
+        let e = d - g[k];
+        if e > 0.0 {
+            loads[k] = hertz[k] * e * e.sqrt();
+            sum += loads[k];
+        }
+    }
+    let mut out = [0.0; K];
+    for k in 0..K {
+        out[k] = loads[k] / sum;
+    }
     out
 }
 
@@ -991,7 +1018,7 @@ impl ContactCore {
         }
         // A candidate's contact core only where it carries load.
         let mut result = Ok(());
-        for k in 0..2 {
+        for k in 0..NCAND {
             let n = w.point_n[k];
             if n.is_nan() || n <= POINT_CORE_MIN_LOAD {
                 continue;
@@ -1002,7 +1029,7 @@ impl ContactCore {
                     if k == 0 {
                         mech.laws[i] = law;
                     } else {
-                        mech.flange_laws[i] = law;
+                        mech.flange_laws[i][k - 1] = law;
                     }
                 }
                 Ok(None) => {}
@@ -1054,19 +1081,13 @@ impl ContactCore {
                 );
             }
             (Some(geometry), true, Some(k)) => {
-                let pts = [
-                    point(&cands[0].scalars, cands[0].gap),
-                    point(&cands[1].scalars, cands[1].gap),
-                ];
-                let other = if candidates_distinct(&pts) {
-                    Some(&pts[1 - k])
-                } else {
-                    None
-                };
-                *self.sections = geometry.sections_at(
+                let pts: [ContactPoint; NCAND] =
+                    std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
+                *self.sections = geometry.sections_cut(
                     side,
                     &pts[k],
-                    other,
+                    &cutting_candidates(&pts, k),
+                    crate::geometry::CANDIDATE_MIN_HALF_WIDTH,
                     -y,
                     e.entry.roll,
                     e.entry.height,
