@@ -38,6 +38,36 @@
 //! [`MIN_POINT_SPACING`] away on the wheel are kept as a second contact point. The equilibrium
 //! roll makes the lowest separation of both wheels equal (both touch); the wheelset height is then
 //! minus that separation.
+//!
+//! # Candidate points
+//!
+//! On S1002/UIC60 the rigid contact does not move continuously along the wheel profile: moving
+//! the wheelset towards the flange it jumps from the tread (~0.13 rad) to the flange root
+//! (~0.3 rad) at about 4.9 mm and slides through the fillet to the flange (~1.2 rad) within a
+//! few hundredths of a millimetre at about 6.2 mm. One point per wheel (the lowest) makes every
+//! scalar of the table, and with it the wheel's lateral force, a steep ramp over one table cell
+//! there, and the wheelset chatters against the rail. Elastic bodies do not: as the gap of a
+//! second point closes below the approach of the loaded one (0.05-0.1 mm) it takes load
+//! continuously. So every wheel also carries [`NCAND`] candidate points
+//! ([`WheelContact::candidates`]): the wheel profile is split ([`ContactGeometry::splits`]) at
+//! the middles of the jumps of the rigid contact found by a zero-yaw sweep over 2..12 mm
+//! (profile between the two ends of a jump never touches there), and candidate k is the lowest
+//! point of region k (its local minimum, else the region's lowest point at its border), with its
+//! gap from the wheelset's rigid position (the lowest candidate is the contact, gap 0). Away from
+//! where a region's own lowest point jumps, each candidate is a continuous function of
+//! (y, psi), so the table interpolates it as well as the primary point's scalars. Each
+//! candidate's Hertz factor kappa ([`Candidate::hertz`], `N = E* kappa approach^(3/2)`) comes
+//! from the curvature sums of its sections; `rig::mechanics::load_split` divides the wheel
+//! load by elastic compatibility. The rigid height and roll stay those of the lowest point.
+//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`]
+//! ([`CANDIDATE_MIN_HALF_WIDTH`]): cut at half the distance to the next candidate, the conformal
+//! flange-root point has too narrow a window for Hertz's secant, and the normal problem of a
+//! candidate only distributes that candidate's own load over the patches it finds.
+//!
+//! Known limits: where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm,
+//! the flange root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the
+//! region's border, a jump of its scalars while it may still carry part of the load; and the
+//! slide through the root fillet at 6.2 mm is steeper than the table's 0.25 mm cells resolve.
 
 // Negated comparisons are used on purpose: they reject NaN along with out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]

@@ -68,6 +68,17 @@
 //!   roll by about 1 mrad (I_x phi'' ~ 0.8 kN m, 1 kN of load transfer), 0.3-1 % of the 110 kN
 //!   wheel load. A negative N_i (a wheel lifting) is set to 0 and counted (the plant does not
 //!   model lift-off).
+//! * Two-point contact ([`Mechanics::two_point`], on in the plants by default): each wheel's
+//!   load N_i is carried by its candidate points k (`geometry` module doc, "Candidate points"),
+//!   each with its own contact angle, radii, position, beta, frame, creepages and creep law; the
+//!   fractions `N_ik / N_i` come from [`load_split`] (Hertz's law `N_k = E* kappa_k
+//!   (delta - g_k)_+^(3/2)` with the common approach delta), so a point takes load continuously
+//!   as its gap closes and the lateral force `sum_k N_ik sin(delta_k + ...)` varies continuously.
+//!   The balance above is solved with the per-point columns summed with these fractions, first
+//!   at the step's start load (`n_prev`), then again at the resulting loads; the wheel's forces
+//!   and moments are the sums over its points. Without it (or where every other candidate's gap
+//!   exceeds the approach of the lowest alone: fractions exactly 1 and 0) everything is on one
+//!   point, as on the single-point path.
 //! * Creep forces: the contact core (each wheel's primary-point sections blended from the
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
