@@ -298,15 +298,18 @@ fn a_right_hand_curve_mirrors_the_left_hand_one() {
     );
 }
 
-/// Known gap of the plant (issue 4): its geometry table holds one contact point per wheel, so
-/// near the flange root the point jumps between tread (contact angle ~0.3 rad) and flange
-/// (~0.8 rad) and a wheelset that runs there chatters against the outer rail with a period of a
-/// few tens of milliseconds instead of running in steady two-point contact: in about half of
-/// the cases (which ones shifts with small changes of the contact core, the mark of a sliding
-/// motion along the jump) the instantaneous lateral balance swings by 1-450 kN, and a wheel may
-/// lift. Steady curving keeps it within 2 % of the wheel load (the other cases do, to 1 N).
+/// Known gap of the plant (issue 4), narrowed: with one contact point per wheel the point jumps
+/// near the flange root between tread (contact angle ~0.13 rad), flange root (~0.3 rad) and
+/// flange (~1.2 rad), and a wheelset that runs there chatters against the outer rail with a
+/// period of a few tens of milliseconds (7 of the 15 cases swung by 1-16 kN in the
+/// instantaneous lateral balance). The quasi-elastic two-point contact (on by default, `geometry`
+/// module doc, "Candidate points") makes 13 of the 15 steady; two still swing by more than 2 % of
+/// the wheel load: the one running at the slide through the root fillet to the flange (about
+/// 6.1 mm, by about 8 kN) and the one where the tread's local minimum vanishes (about 5.3 mm, by
+/// about 3 kN), the two limits the geometry module doc names. Steady curving keeps it within
+/// 2 % of the wheel load (the other cases do, to 1 kN).
 #[test]
-#[ignore = "known gap: single-point contact chatters at the flange root (issue 4)"]
+#[ignore = "known gap: two cases still chatter at the root-fillet slide and the tread fold (issue 4)"]
 fn flange_contact_is_steady_in_every_full_curve() {
     let unsteady: Vec<String> = all_cases()
         .iter()
