@@ -752,7 +752,7 @@ impl ContactGeometry {
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     fn wheel_contact(
         &self,
         pose: &Pose,

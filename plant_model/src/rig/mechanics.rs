@@ -537,12 +537,32 @@ impl Mechanics {
                 gaps[i][k] = cands[k].gap;
                 hertz[i][k] = self.e_star * cands[k].hertz;
             }
+            if self.two_point {
+                // Points that cannot carry load below POINT_LOAD_CAP are left out (exactly, up
+                // to that load): their gaps exceed the approach of the lowest point alone there.
+                let mut lo = 0;
+                for k in 1..NCAND {
+                    if gaps[i][k] < gaps[i][lo] {
+                        lo = k;
+                    }
+                }
+                let d_cap = (POINT_LOAD_CAP / hertz[i][lo]).powf(2.0 / 3.0);
+                for k in 0..NCAND {
+                    let rel = gaps[i][k] - gaps[i][lo];
+                    if k != lo && (rel.is_nan() || rel >= d_cap) {
+                        hertz[i][k] = 0.0;
+                    }
+                }
+            }
             let split_ref = if self.two_point {
                 load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR))
             } else {
                 single
             };
             for k in 0..npts {
+                if self.two_point && hertz[i][k] == 0.0 {
+                    continue;
+                }
                 let ws: &WheelScalars = match (self.two_point, side) {
                     (true, _) => &cands[k].scalars,
                     (false, Side::Left) => &entry.left,
@@ -1182,6 +1202,11 @@ impl ContactCore {
         Ok(Some(law))
     }
 }
+
+/// Wheel load (N) up to which a candidate's exclusion from the right-hand side is exact: one
+/// whose gap exceeds the approach of the wheel's lowest point alone at this load carries
+/// nothing below it (10 times the static wheel load of the shipped rig).
+const POINT_LOAD_CAP: f64 = 1.0e6;
 
 /// Least load (N) of a candidate point for its contact core to run.
 const POINT_CORE_MIN_LOAD: f64 = 1.0;
