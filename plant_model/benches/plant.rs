@@ -42,8 +42,8 @@ fn plant(model: NormalModel, two_point: bool, y: f64) -> RigPlant {
     p
 }
 
-/// The shipped case (`hertz`, `ekp`: two-point contact, the default); the same on the
-/// single-point path (`*_single_point`); and EKP started 5 mm off centre, near the flange root,
+/// The shipped case (`hertz`, `ekp`) with two-point contact on; the same on the single-point
+/// path, the default (`*_single_point`); and EKP started 5 mm off centre, near the flange root,
 /// where a second point can carry load (`ekp_5mm*`).
 fn benches(c: &mut Criterion) {
     for (model, name, two_point, y) in [

@@ -101,7 +101,7 @@ impl TrackOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
-            two_point: true,
+            two_point: false,
         }
     }
 }

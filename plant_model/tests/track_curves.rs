@@ -40,7 +40,11 @@ struct Curving {
 }
 
 fn curving(case: TrackCase) -> Curving {
-    let o = TrackOptions::for_rig(rig());
+    // The quasi-elastic two-point contact (off by default until this file's last test passes).
+    let o = TrackOptions {
+        two_point: true,
+        ..TrackOptions::for_rig(rig())
+    };
     let run = case.run().expect("run");
     let mut p = TrackPlant::with_table(rig(), rail_table(), run, o).expect("plant");
     let m = o.axle_load / G + rig().config.wheelset.mass_kg + rig().config.half_bogie.mass_kg;
@@ -302,7 +306,8 @@ fn a_right_hand_curve_mirrors_the_left_hand_one() {
 /// near the flange root between tread (contact angle ~0.13 rad), flange root (~0.3 rad) and
 /// flange (~1.2 rad), and a wheelset that runs there chatters against the outer rail with a
 /// period of a few tens of milliseconds (7 of the 15 cases swung by 1-16 kN in the
-/// instantaneous lateral balance). The quasi-elastic two-point contact (on by default, `geometry`
+/// instantaneous lateral balance). The quasi-elastic two-point contact (used by this file's runs,
+/// off by default in the plants' options until this test passes; `geometry`
 /// module doc, "Candidate points") makes 13 of the 15 steady; two still swing by more than 2 % of
 /// the wheel load: the one running at the slide through the root fillet to the flange (about
 /// 6.1 mm, by about 8 kN) and the one where the tread's local minimum vanishes (about 5.3 mm, by

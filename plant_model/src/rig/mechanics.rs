@@ -68,7 +68,8 @@
 //!   roll by about 1 mrad (I_x phi'' ~ 0.8 kN m, 1 kN of load transfer), 0.3-1 % of the 110 kN
 //!   wheel load. A negative N_i (a wheel lifting) is set to 0 and counted (the plant does not
 //!   model lift-off).
-//! * Two-point contact ([`Mechanics::two_point`], on in the plants by default): each wheel's
+//! * Two-point contact ([`Mechanics::two_point`], off by default in the plants' options until
+//!   every Table 6.1 curve runs steady with it, see `tests/track_curves.rs`): each wheel's
 //!   load N_i is carried by its candidate points k (`geometry` module doc, "Candidate points"),
 //!   each with its own contact angle, radii, position, beta, frame, creepages and creep law; the
 //!   fractions `N_ik / N_i` come from [`load_split`] (Hertz's law `N_k = E* kappa_k

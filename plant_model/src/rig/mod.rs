@@ -157,7 +157,7 @@ impl Default for RigOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
-            two_point: true,
+            two_point: false,
             sensors: SensorModels::exact(),
             seed: 0,
         }
