@@ -38,6 +38,36 @@
 //! [`MIN_POINT_SPACING`] away on the wheel are kept as a second contact point. The equilibrium
 //! roll makes the lowest separation of both wheels equal (both touch); the wheelset height is then
 //! minus that separation.
+//!
+//! # Candidate points
+//!
+//! On S1002/UIC60 the rigid contact does not move continuously along the wheel profile: moving
+//! the wheelset towards the flange it jumps from the tread (~0.13 rad) to the flange root
+//! (~0.3 rad) at about 4.9 mm and slides through the fillet to the flange (~1.2 rad) within a
+//! few hundredths of a millimetre at about 6.2 mm. One point per wheel (the lowest) makes every
+//! scalar of the table, and with it the wheel's lateral force, a steep ramp over one table cell
+//! there, and the wheelset chatters against the rail. Elastic bodies do not: as the gap of a
+//! second point closes below the approach of the loaded one (0.05-0.1 mm) it takes load
+//! continuously. So every wheel also carries [`NCAND`] candidate points
+//! ([`WheelContact::candidates`]): the wheel profile is split ([`ContactGeometry::splits`]) at
+//! the middles of the jumps of the rigid contact found by a zero-yaw sweep over 2..12 mm
+//! (profile between the two ends of a jump never touches there), and candidate k is the lowest
+//! point of region k (its local minimum, else the region's lowest point at its border), with its
+//! gap from the wheelset's rigid position (the lowest candidate is the contact, gap 0). Away from
+//! where a region's own lowest point jumps, each candidate is a continuous function of
+//! (y, psi), so the table interpolates it as well as the primary point's scalars. Each
+//! candidate's Hertz factor kappa ([`Candidate::hertz`], `N = E* kappa approach^(3/2)`) comes
+//! from the curvature sums of its sections; `rig::mechanics::load_split` divides the wheel
+//! load by elastic compatibility. The rigid height and roll stay those of the lowest point.
+//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`]
+//! ([`CANDIDATE_MIN_HALF_WIDTH`]): cut at half the distance to the next candidate, the conformal
+//! flange-root point has too narrow a window for Hertz's secant, and the normal problem of a
+//! candidate only distributes that candidate's own load over the patches it finds.
+//!
+//! Known limits: where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm,
+//! the flange root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the
+//! region's border, a jump of its scalars while it may still carry part of the load; and the
+//! slide through the root fillet at 6.2 mm is steeper than the table's 0.25 mm cells resolve.
 
 // Negated comparisons are used on purpose: they reject NaN along with out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
@@ -51,6 +81,18 @@ use thiserror::Error;
 pub const TWO_POINT_GAP: f64 = 5e-5;
 /// Least distance along the wheel profile (m) between two contact points of one wheel.
 pub const MIN_POINT_SPACING: f64 = 2e-3;
+/// Least half width of a candidate's section window towards another candidate, m: the reach of
+/// Hertz's secant at a conformal point ([`crate::contact::hertz::SECANT_HALF_WIDTH`]) plus 1 mm.
+pub const CANDIDATE_MIN_HALF_WIDTH: f64 = 0.025;
+/// Candidate points per wheel (module doc, "Candidate points").
+pub const NCAND: usize = 3;
+/// Lateral displacements (m) of the zero-yaw sweep that finds where the rigid contact jumps
+/// along the wheel profile towards the flange ([`ContactGeometry::splits`]): 2..12 mm every
+/// 0.05 mm (from 2 mm: the two crests of the centred conformal contact stay one point, their
+/// conformal patches the normal problem's, as on the single-point path).
+const SPLIT_SWEEP_MIN: f64 = 0.002;
+const SPLIT_SWEEP_MAX: f64 = 0.012;
+const SPLIT_SWEEP_STEP: f64 = 5e-5;
 /// Scan step over the wheel profile, m.
 const SCAN_STEP: f64 = 2.5e-4;
 /// Half width of a lateral section window, m (less when another point of the same wheel is
@@ -139,6 +181,12 @@ pub struct WheelContact {
     pub points: [ContactPoint; 2],
     /// 1 or 2.
     pub n_points: usize,
+    /// The candidate points of the quasi-elastic multi-point model (module doc, "Candidate
+    /// points"): index k the lowest point of region k of the wheel profile between the
+    /// [`ContactGeometry::splits`] (0 the tread, then towards the flange), each with its gap
+    /// from the wheelset's rigid position (one of them is the contact, gap 0; an empty region's
+    /// candidate has gap [`FAR`]).
+    pub candidates: [ContactPoint; NCAND],
 }
 
 impl WheelContact {
@@ -238,6 +286,9 @@ pub struct ContactGeometry {
     /// Depth d_c of the nominal (centred) contact point below the rail/roller top, m (see the
     /// module doc): a roller of nominal radius s0 has radius s0 + d_c at its top.
     nominal_depth: f64,
+    /// Wheel profile positions S (m) that split the candidates' regions, decreasing (towards
+    /// the flange); unused ones at the profile's inner end.
+    splits: [f64; NCAND - 1],
 }
 
 impl ContactGeometry {
@@ -289,12 +340,50 @@ impl ContactGeometry {
             b: setup.tape_circle_half_distance(),
             rail_offset: 0.5 * setup.gauge - ug,
             nominal_depth: 0.0,
+            splits: [wheel.range().0; NCAND - 1],
         };
+        g.splits = g.find_splits()?;
         // Nominal contact point: the centred wheelset at zero yaw, where rail and roller give the
         // same rigid contact (section 3.3), so the rail case fixes it for every roller radius.
         let centred = g.solve(0.0, 0.0, Roll::Equilibrium, Surface::Rail)?;
         g.nominal_depth = g.rail.z(centred.right.primary().rail_lateral);
         Ok(g)
+    }
+
+    /// Wheel profile positions S (m, from the tape circle, positive outwards; decreasing) that
+    /// split the profile into the candidates' regions: the middles of the jumps of the rigid
+    /// contact along the profile (by more than [`MIN_POINT_SPACING`]) as the wheelset at zero
+    /// yaw moves towards the flange over 2..12 mm on the rail (the largest
+    /// `NCAND - 1` jumps; unused splits at the profile's inner end). The profile between the
+    /// two ends of a jump never touches, so each region's lowest point is a continuous
+    /// function of (y, psi) there.
+    pub fn splits(&self) -> [f64; NCAND - 1] {
+        self.splits
+    }
+
+    fn find_splits(&self) -> Result<[f64; NCAND - 1], GeometryError> {
+        let mut jumps: Vec<(f64, f64)> = Vec::new();
+        let n = ((SPLIT_SWEEP_MAX - SPLIT_SWEEP_MIN) / SPLIT_SWEEP_STEP).round() as usize;
+        let mut prev: Option<f64> = None;
+        for i in 0..=n {
+            let y = SPLIT_SWEEP_MIN + SPLIT_SWEEP_STEP * i as f64;
+            // The right wheel moves towards its flange as y grows.
+            let c = self.solve(y, 0.0, Roll::Equilibrium, Surface::Rail)?;
+            let s = c.right.primary().wheel_lateral;
+            if let Some(p) = prev
+                && p - s > MIN_POINT_SPACING
+            {
+                jumps.push((p - s, 0.5 * (p + s)));
+            }
+            prev = Some(s);
+        }
+        jumps.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out = [self.wheel.range().0; NCAND - 1];
+        for (o, j) in out.iter_mut().zip(jumps.iter()) {
+            *o = j.1;
+        }
+        out.sort_by(|a, b| b.total_cmp(a));
+        Ok(out)
     }
 
     /// Depth d_c (m) below the rail/roller top of the nominal contact point, the rigid contact of
@@ -487,6 +576,38 @@ impl ContactGeometry {
         out
     }
 
+    /// The lowest point of the separation over the wheel profile range [a, b] (scanned and
+    /// refined inside it).
+    #[allow(clippy::too_many_arguments)]
+    fn region_minimum(
+        &self,
+        pose: &Pose,
+        side: Side,
+        surface: Surface,
+        a: f64,
+        b: f64,
+        yawed: bool,
+    ) -> Option<Slice> {
+        let n = (((b - a) / SCAN_STEP) as usize).max(1);
+        let mut theta = 0.0;
+        let mut best: Option<Slice> = None;
+        for i in 0..=n {
+            let s = a + (b - a) * i as f64 / n as f64;
+            if let Some(x) = self.slice(pose, side, surface, s, theta, yawed) {
+                theta = x.theta;
+                if best.is_none_or(|bst| x.g < bst.g) {
+                    best = Some(x);
+                }
+            }
+        }
+        let c = best?;
+        let (lo, hi) = ((c.s - SCAN_STEP).max(a), (c.s + SCAN_STEP).min(b));
+        match self.refine(pose, side, surface, lo, hi, c.theta, yawed) {
+            Some(r) if r.g <= c.g => Some(r),
+            _ => Some(c),
+        }
+    }
+
     /// Re-refines known minima at a new pose (brackets of +-2 scan steps).
     fn rerefine(
         &self,
@@ -617,8 +738,8 @@ impl ContactGeometry {
         }
         let height = -mr[0].g.min(ml[0].g);
         let pose = Pose::new(y, psi, phi);
-        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, height);
-        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, height);
+        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, height, yawed);
+        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, height, yawed);
         Ok(WheelsetContact {
             surface,
             y,
@@ -631,6 +752,7 @@ impl ContactGeometry {
         })
     }
 
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     fn wheel_contact(
         &self,
         pose: &Pose,
@@ -638,11 +760,35 @@ impl ContactGeometry {
         surface: Surface,
         minima: &[Slice],
         height: f64,
+        yawed: bool,
     ) -> WheelContact {
         let first = self.point(pose, side, surface, &minima[0], height);
+        let mut candidates = [first; NCAND];
+        let (lo, hi) = self.wheel.range();
+        for k in 0..NCAND {
+            let b = if k == 0 { hi } else { self.splits[k - 1] };
+            let a = if k + 1 == NCAND { lo } else { self.splits[k] };
+            let inside = |m: &&Slice| m.s >= a && m.s <= b;
+            // The lowest local minimum in the region (the contact itself when it lies there),
+            // else the region's lowest point (at its border).
+            let m = if b - a < SCAN_STEP {
+                None
+            } else {
+                match minima.iter().find(inside) {
+                    Some(m) => Some(*m),
+                    None => self.region_minimum(pose, side, surface, a, b, yawed),
+                }
+            };
+            candidates[k] = match m {
+                Some(m) if m.s == minima[0].s => first,
+                Some(m) => self.point(pose, side, surface, &m, height),
+                None => ContactPoint { gap: FAR, ..first },
+            };
+        }
         let mut wc = WheelContact {
             points: [first; 2],
             n_points: 1,
+            candidates,
         };
         for m in &minima[1..] {
             if m.g - minima[0].g < TWO_POINT_GAP && (m.s - minima[0].s).abs() > MIN_POINT_SPACING {
@@ -760,6 +906,24 @@ impl ContactGeometry {
         psi: f64,
         surface: Surface,
     ) -> LocalSections {
+        self.sections_cut(side, p, &[other], 0.0, y, roll, height, psi, surface)
+    }
+
+    /// As [`ContactGeometry::sections_at`], the window cut at half the distance to each of
+    /// `others` on its side, but not below `min_half` (m). Allocation-free.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sections_cut(
+        &self,
+        side: Side,
+        p: &ContactPoint,
+        others: &[Option<&ContactPoint>],
+        min_half: f64,
+        y: f64,
+        roll: f64,
+        height: f64,
+        psi: f64,
+        surface: Surface,
+    ) -> LocalSections {
         let sigma = side.sigma();
         let (sf, cf) = roll.sin_cos();
         let r0 = self.setup.wheel_radius;
@@ -787,10 +951,10 @@ impl ContactGeometry {
         let n = [slope / norm, 1.0 / norm];
         // Window.
         let (mut w_minus, mut w_plus) = (SECTION_HALF_WIDTH, SECTION_HALF_WIDTH);
-        if let Some(o) = other {
+        for o in others.iter().flatten() {
             let (oo, _) = wheel_pt(o.wheel_lateral);
             let d = [oo[0] - ow[0], oo[1] - ow[1]];
-            let half = 0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt();
+            let half = (0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt()).max(min_half);
             if d[0] * t[0] + d[1] * t[1] > 0.0 {
                 w_plus = w_plus.min(half);
             } else {
@@ -945,6 +1109,18 @@ pub struct WheelScalars {
     pub beta: f64,
 }
 
+/// One candidate point of a wheel as the table interpolates it (module doc, "Two candidate
+/// points").
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Candidate {
+    pub scalars: WheelScalars,
+    /// Gap from the wheelset's rigid position, m (0 at the rigid contact).
+    pub gap: f64,
+    /// Hertz factor kappa of the point, m^(1/2): its load is `N = E* kappa approach^(3/2)`
+    /// (E* the contact modulus), from the curvature sums of its sections.
+    pub hertz: f64,
+}
+
 /// Interpolated geometry at one (y, psi).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TableEntry {
@@ -953,34 +1129,48 @@ pub struct TableEntry {
     pub height: f64,
     pub roll: f64,
     pub l: f64,
+    /// The two candidate points of each wheel (tread side, flange side).
+    pub right_candidates: [Candidate; NCAND],
+    pub left_candidates: [Candidate; NCAND],
 }
 
-const NF: usize = 19;
+/// Scalars per candidate in the packed node: 8 of [`WheelScalars`], gap, Hertz factor.
+const NC: usize = 10;
+const NF: usize = 19 + 2 * NCAND * NC;
 
-fn pack(c: &WheelsetContact) -> [f64; NF] {
-    let w = |p: &ContactPoint| {
-        [
-            p.rolling_radius,
-            p.contact_angle,
-            p.contact_angle_track,
-            p.wheel_lateral,
-            p.rail_lateral,
-            if p.roller_radius.is_finite() {
-                p.roller_radius
-            } else {
-                0.0
-            },
-            p.x,
-            p.beta,
-        ]
-    };
-    let (r, l) = (w(c.right.primary()), w(c.left.primary()));
+fn scalars(p: &ContactPoint) -> [f64; 8] {
+    [
+        p.rolling_radius,
+        p.contact_angle,
+        p.contact_angle_track,
+        p.wheel_lateral,
+        p.rail_lateral,
+        if p.roller_radius.is_finite() {
+            p.roller_radius
+        } else {
+            0.0
+        },
+        p.x,
+        p.beta,
+    ]
+}
+
+/// `hertz`: the Hertz factors of the candidates, right then left.
+fn pack(c: &WheelsetContact, hertz: [f64; 2 * NCAND]) -> [f64; NF] {
+    let (r, l) = (scalars(c.right.primary()), scalars(c.left.primary()));
     let mut out = [0.0; NF];
     out[..8].copy_from_slice(&r);
     out[8..16].copy_from_slice(&l);
     out[16] = c.height;
     out[17] = c.roll;
     out[18] = c.l;
+    let cands = c.right.candidates.iter().chain(c.left.candidates.iter());
+    for (m, p) in cands.enumerate() {
+        let o = 19 + m * NC;
+        out[o..o + 8].copy_from_slice(&scalars(p));
+        out[o + 8] = p.gap;
+        out[o + 9] = hertz[m];
+    }
     out
 }
 
@@ -995,12 +1185,92 @@ fn unpack(v: &[f64; NF], rail: bool) -> TableEntry {
         x: v[o + 6],
         beta: v[o + 7],
     };
+    let c = |m: usize| {
+        let o = 19 + m * NC;
+        Candidate {
+            scalars: w(o),
+            gap: v[o + 8],
+            hertz: v[o + 9],
+        }
+    };
     TableEntry {
         right: w(0),
         left: w(8),
         height: v[16],
         roll: v[17],
         l: v[18],
+        right_candidates: std::array::from_fn(c),
+        left_candidates: std::array::from_fn(|k| c(NCAND + k)),
+    }
+}
+
+/// Reference load of the Hertz factors, N (the factor does not depend on it).
+const HERTZ_REFERENCE_LOAD: f64 = 1.0e5;
+
+/// The other candidates of a wheel that cut candidate `k`'s sections (at half the distance):
+/// those in use (gap below [`FAR`]) more than [`MIN_POINT_SPACING`] away on the profile.
+pub fn cutting_candidates(c: &[ContactPoint; NCAND], k: usize) -> [Option<&ContactPoint>; NCAND] {
+    let mut out = [None; NCAND];
+    if c[k].gap >= FAR {
+        return out;
+    }
+    for (j, o) in c.iter().enumerate() {
+        if j != k && o.gap < FAR && (o.wheel_lateral - c[k].wheel_lateral).abs() > MIN_POINT_SPACING
+        {
+            out[j] = Some(o);
+        }
+    }
+    out
+}
+
+impl ContactGeometry {
+    /// Sections of candidate `k` of `side` at the rigid contact `c` (cut towards the other
+    /// candidates in use).
+    pub fn candidate_sections(&self, c: &WheelsetContact, side: Side, k: usize) -> LocalSections {
+        let cands = &c.wheel(side).candidates;
+        self.sections_cut(
+            side,
+            &cands[k],
+            &cutting_candidates(cands, k),
+            CANDIDATE_MIN_HALF_WIDTH,
+            c.y,
+            c.roll,
+            c.height,
+            c.psi,
+            c.surface,
+        )
+    }
+
+    /// Hertz factor kappa (m^(1/2)) of candidate `k` of `side`: `N = E* kappa approach^(3/2)`
+    /// from the curvature sums of its sections ([`crate::contact::hertz::curvatures`]); `None`
+    /// where they are not Hertzian.
+    pub fn candidate_hertz(&self, c: &WheelsetContact, side: Side, k: usize) -> Option<f64> {
+        let sec = self.candidate_sections(c, side, k);
+        let (a, b) = crate::contact::hertz::curvatures(&sec);
+        let m = crate::contact::Material::STEEL;
+        let sol = crate::contact::hertz::solve_curvatures(a, b, HERTZ_REFERENCE_LOAD, &m).ok()?;
+        let kappa = HERTZ_REFERENCE_LOAD / (m.contact_modulus() * sol.penetration.powf(1.5));
+        kappa.is_finite().then_some(kappa)
+    }
+
+    fn hertz_factors(&self, c: &WheelsetContact) -> [f64; 2 * NCAND] {
+        let mut out = [0.0; 2 * NCAND];
+        for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+            let h: [Option<f64>; NCAND] = std::array::from_fn(|k| {
+                if c.wheel(side).candidates[k].gap < FAR {
+                    self.candidate_hertz(c, side, k)
+                } else {
+                    None
+                }
+            });
+            // A point without a Hertzian neighbourhood takes the first Hertzian one's factor
+            // (of a 0.3 m sphere on a plane if none).
+            let fallback = h.iter().flatten().next().copied().unwrap_or(0.73);
+            for k in 0..NCAND {
+                out[w * NCAND + k] = h[k].unwrap_or(fallback);
+            }
+        }
+        out
     }
 }
 
@@ -1033,7 +1303,7 @@ impl GeometryTable {
             for i in 0..grid.ny {
                 let y = grid.y_min + (grid.y_max - grid.y_min) * i as f64 / (grid.ny - 1) as f64;
                 let c = geometry.solve(y, psi, Roll::Equilibrium, surface)?;
-                nodes.push(pack(&c));
+                nodes.push(pack(&c, geometry.hertz_factors(&c)));
             }
         }
         Ok(GeometryTable {
@@ -1150,11 +1420,14 @@ pub struct SectionsTable {
     grid: TableGrid,
     surface: Surface,
     y0: [f64; SECTION_SAMPLES],
-    /// Arrays per node and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller).
+    /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller;
+    /// and y0 with candidates).
     arrays: usize,
-    /// Node-major, then wheel (right, left), then array, then sample.
+    /// Points per wheel and node: 1 (the primary) or [`NCAND`] (the candidates).
+    slots: usize,
+    /// Node-major, then slot, then wheel (right, left), then array, then sample.
     data: Vec<f64>,
-    /// Contact angle of each node's primary point per wheel (right, left), as in the table.
+    /// Contact angle of each node's point per slot and wheel (right, left), as in the table.
     contact_angle: Vec<[f64; 2]>,
 }
 
@@ -1162,13 +1435,21 @@ impl SectionsTable {
     /// Sections of both wheels' primary points at every node of `table` (built from the
     /// table's own node scalars; `geometry` must be the one the table was built with).
     pub fn build(geometry: &ContactGeometry, table: &GeometryTable) -> Self {
+        Self::build_with(geometry, table, false)
+    }
+
+    /// With `candidates`, the sections of the [`NCAND`] candidate points of each wheel (each
+    /// cut at half the distance to the others in use) instead
+    /// of the primary point's, for [`SectionsTable::lookup_candidate_into`].
+    pub fn build_with(geometry: &ContactGeometry, table: &GeometryTable, candidates: bool) -> Self {
         let grid = table.grid;
         let surface = table.surface;
         let rail = surface == Surface::Rail;
-        let arrays = if rail { 3 } else { 4 };
-        let stride = 2 * arrays * SECTION_SAMPLES;
+        let arrays = if rail { 3 } else { 4 } + usize::from(candidates);
+        let slots = if candidates { NCAND } else { 1 };
+        let stride = 2 * slots * arrays * SECTION_SAMPLES;
         let mut data = Vec::with_capacity(table.nodes.len() * stride);
-        let mut contact_angle = Vec::with_capacity(table.nodes.len());
+        let mut contact_angle = Vec::with_capacity(table.nodes.len() * slots);
         let mut y0 = [0.0; SECTION_SAMPLES];
         for (n, node) in table.nodes.iter().enumerate() {
             let (i, j) = (n % grid.ny, n / grid.ny);
@@ -1176,41 +1457,74 @@ impl SectionsTable {
             let psi =
                 grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64;
             let e = unpack(node, rail);
-            let mut angles = [0.0; 2];
-            for (w, (side, ws)) in [(Side::Right, &e.right), (Side::Left, &e.left)]
-                .into_iter()
-                .enumerate()
-            {
-                let p = ContactPoint {
-                    wheel_lateral: ws.wheel_lateral,
-                    rail_lateral: ws.rail_lateral,
-                    x: ws.x,
-                    l: e.l,
-                    rolling_radius: ws.rolling_radius,
-                    roller_radius: ws.roller_radius,
-                    contact_angle: ws.contact_angle,
-                    contact_angle_track: ws.contact_angle_track,
-                    beta: ws.beta,
-                    theta: 0.0,
-                    gap: 0.0,
-                };
-                let s = geometry.sections_at(side, &p, None, y, e.roll, e.height, psi, surface);
-                y0 = s.y0;
-                data.extend_from_slice(&s.z_wheel);
-                data.extend_from_slice(&s.z_rail);
-                data.extend_from_slice(&s.r_wheel);
-                if !rail {
-                    data.extend_from_slice(&s.r_roller);
+            let point = |ws: &WheelScalars, gap: f64| ContactPoint {
+                wheel_lateral: ws.wheel_lateral,
+                rail_lateral: ws.rail_lateral,
+                x: ws.x,
+                l: e.l,
+                rolling_radius: ws.rolling_radius,
+                roller_radius: ws.roller_radius,
+                contact_angle: ws.contact_angle,
+                contact_angle_track: ws.contact_angle_track,
+                beta: ws.beta,
+                theta: 0.0,
+                gap,
+            };
+            for k in 0..slots {
+                let mut angles = [0.0; 2];
+                for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+                    let (ws, cands) = match side {
+                        Side::Right => (&e.right, &e.right_candidates),
+                        Side::Left => (&e.left, &e.left_candidates),
+                    };
+                    let s = if candidates {
+                        let pts: [ContactPoint; NCAND] =
+                            std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
+                        geometry.sections_cut(
+                            side,
+                            &pts[k],
+                            &cutting_candidates(&pts, k),
+                            CANDIDATE_MIN_HALF_WIDTH,
+                            y,
+                            e.roll,
+                            e.height,
+                            psi,
+                            surface,
+                        )
+                    } else {
+                        geometry.sections_at(
+                            side,
+                            &point(ws, 0.0),
+                            None,
+                            y,
+                            e.roll,
+                            e.height,
+                            psi,
+                            surface,
+                        )
+                    };
+                    y0 = s.y0;
+                    data.extend_from_slice(&s.z_wheel);
+                    data.extend_from_slice(&s.z_rail);
+                    data.extend_from_slice(&s.r_wheel);
+                    if !rail {
+                        data.extend_from_slice(&s.r_roller);
+                    }
+                    if candidates {
+                        // The window (cut towards the other point) varies from node to node.
+                        data.extend_from_slice(&s.y0);
+                    }
+                    angles[w] = s.contact_angle;
                 }
-                angles[w] = s.contact_angle;
+                contact_angle.push(angles);
             }
-            contact_angle.push(angles);
         }
         SectionsTable {
             grid,
             surface,
             y0,
             arrays,
+            slots,
             data,
             contact_angle,
         }
@@ -1231,8 +1545,27 @@ impl SectionsTable {
     }
 
     /// The sections of `side`'s primary point at (y, psi), blended from the four nodes around
-    /// it (clamped to the grid) into `out`. Allocation-free.
+    /// it (clamped to the grid) into `out`. Allocation-free. On a table of candidates
+    /// ([`SectionsTable::build_with`]) this is candidate 0's.
     pub fn lookup_into(&self, side: Side, y: f64, psi: f64, out: &mut LocalSections) {
+        self.lookup_slot_into(side, 0, y, psi, out);
+    }
+
+    /// The sections of candidate `k` (0 the tread, towards the flange) of `side` at (y, psi) on a
+    /// table built with candidates (on a table of primary points: the primary's). Blended from
+    /// the four nodes around it, their windows (y0) too. Allocation-free.
+    pub fn lookup_candidate_into(
+        &self,
+        side: Side,
+        k: usize,
+        y: f64,
+        psi: f64,
+        out: &mut LocalSections,
+    ) {
+        self.lookup_slot_into(side, k.min(self.slots - 1), y, psi, out);
+    }
+
+    fn lookup_slot_into(&self, side: Side, slot: usize, y: f64, psi: f64, out: &mut LocalSections) {
         let g = &self.grid;
         // The cell and weights of GeometryTable::lookup.
         let fy =
@@ -1261,9 +1594,10 @@ impl SectionsTable {
             Side::Left => 1,
         };
         let n = SECTION_SAMPLES;
-        let stride = 2 * self.arrays * n;
+        let per_slot = 2 * self.arrays * n;
+        let stride = self.slots * per_slot;
         let at = |node: usize, array: usize| {
-            let o = node * stride + (wheel * self.arrays + array) * n;
+            let o = node * stride + slot * per_slot + (wheel * self.arrays + array) * n;
             &self.data[o..o + n]
         };
         let blend = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
@@ -1277,16 +1611,21 @@ impl SectionsTable {
                 dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
             }
         };
-        out.y0 = self.y0;
+        let roller = self.surface != Surface::Rail;
+        if self.slots > 1 {
+            blend(self.arrays - 1, &mut out.y0);
+        } else {
+            out.y0 = self.y0;
+        }
         blend(0, &mut out.z_wheel);
         blend(1, &mut out.z_rail);
         blend(2, &mut out.r_wheel);
-        if self.arrays == 4 {
+        if roller {
             blend(3, &mut out.r_roller);
         } else {
             out.r_roller = [f64::INFINITY; SECTION_SAMPLES];
         }
-        let ca = |node: usize| self.contact_angle[node][wheel];
+        let ca = |node: usize| self.contact_angle[node * self.slots + slot][wheel];
         out.contact_angle =
             w[0] * ca(nodes[0]) + w[1] * ca(nodes[1]) + w[2] * ca(nodes[2]) + w[3] * ca(nodes[3]);
         out.psi = if side == Side::Right { psi } else { -psi };

@@ -68,6 +68,18 @@
 //!   roll by about 1 mrad (I_x phi'' ~ 0.8 kN m, 1 kN of load transfer), 0.3-1 % of the 110 kN
 //!   wheel load. A negative N_i (a wheel lifting) is set to 0 and counted (the plant does not
 //!   model lift-off).
+//! * Two-point contact ([`Mechanics::two_point`], off by default in the plants' options until
+//!   every Table 6.1 curve runs steady with it, see `tests/track_curves.rs`): each wheel's
+//!   load N_i is carried by its candidate points k (`geometry` module doc, "Candidate points"),
+//!   each with its own contact angle, radii, position, beta, frame, creepages and creep law; the
+//!   fractions `N_ik / N_i` come from [`load_split`] (Hertz's law `N_k = E* kappa_k
+//!   (delta - g_k)_+^(3/2)` with the common approach delta), so a point takes load continuously
+//!   as its gap closes and the lateral force `sum_k N_ik sin(delta_k + ...)` varies continuously.
+//!   The balance above is solved with the per-point columns summed with these fractions, first
+//!   at the step's start load (`n_prev`), then again at the resulting loads; the wheel's forces
+//!   and moments are the sums over its points. Without it (or where every other candidate's gap
+//!   exceeds the approach of the lowest alone: fractions exactly 1 and 0) everything is on one
+//!   point, as on the single-point path.
 //! * Creep forces: the contact core (each wheel's primary-point sections blended from the
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
@@ -93,7 +105,8 @@ use crate::contact::normal::{Discretisation, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    ContactGeometry, ContactPoint, GeometryTable, SectionsTable, Side, TableEntry, WheelScalars,
+    ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
+    WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
@@ -286,6 +299,11 @@ pub struct WheelOut {
     pub fade: f64,
     /// Yaw moment of the normal force about the wheelset centre (de-crowning part), N m.
     pub normal_yaw_moment: f64,
+    /// Normal load of each point, N: (primary, 0), or with `two_point` (tread-side candidate,
+    /// flange-side candidate); they sum to `n`.
+    pub point_n: [f64; NCAND],
+    /// Creepages of each point.
+    pub point_xi: [Creepage; NCAND],
 }
 
 /// One evaluation of the right-hand side.
@@ -379,10 +397,18 @@ pub struct Mechanics {
     pub decrowning: bool,
     /// Hold the half-bogie where it is (its four DOF are not integrated).
     pub clamp_bogie: bool,
-    /// The creep laws of the left and right wheel.
+    /// The creep laws of the left and right wheel (of the primary point, or with `two_point`
+    /// of the tread-side candidate).
     pub laws: [CreepLaw; 2],
+    /// With `two_point`, the creep laws of the other candidates (1..NCAND) of each wheel.
+    pub flange_laws: [[CreepLaw; NCAND - 1]; 2],
     /// Normal loads at the start of the step (for the per-newton creep forces).
     pub n_prev: [f64; 2],
+    /// Quasi-elastic two-point contact (module doc): each wheel's load split between its two
+    /// candidate points by elastic compatibility; otherwise all on the primary point.
+    pub two_point: bool,
+    /// Contact modulus E* of the material, Pa.
+    pub e_star: f64,
 }
 
 impl Mechanics {
@@ -411,7 +437,20 @@ impl Mechanics {
             decrowning: true,
             clamp_bogie: false,
             laws: [law; 2],
+            flange_laws: [[law; NCAND - 1]; 2],
             n_prev: [w; 2],
+            two_point: false,
+            e_star: material.contact_modulus(),
+        }
+    }
+
+    /// The creep law of point `k` of wheel `i` (0 left, 1 right).
+    #[inline]
+    pub fn law(&self, i: usize, k: usize) -> &CreepLaw {
+        if k == 0 {
+            &self.laws[i]
+        } else {
+            &self.flange_laws[i][k - 1]
         }
     }
 
@@ -469,116 +508,190 @@ impl Mechanics {
             susp_m[2] -= sb * f[0];
         }
 
-        // Contact geometry, frames and per-newton creep forces of each wheel.
+        // Contact geometry, frames and per-newton creep forces of each wheel's points: the
+        // primary point, or with `two_point` the two candidates (module doc).
         let (trig_psi, trig_phi) = (psi.sin_cos(), phi.sin_cos());
         let w2i = a_w2i(trig_psi, trig_phi);
         let axle = [w2i[0][1], w2i[1][1], w2i[2][1]];
-        let mut frames = [[[0.0; 3]; 3]; 2];
-        let mut u = [[0.0; 3]; 2];
-        let mut per_n = [[0.0; 3]; 2];
+        let npts = if self.two_point { NCAND } else { 1 };
+        let mut frames = [[[[0.0; 3]; 3]; NCAND]; 2];
+        let mut u = [[[0.0; 3]; NCAND]; 2];
+        let mut per_n = [[[0.0; 3]; NCAND]; 2];
         let mut fade = [0.0; 2];
         let mut speed = [0.0; 2];
-        let mut xis = [Creepage::default(); 2];
-        let mut normals = [[0.0; 3]; 2];
+        let mut xis = [[Creepage::default(); NCAND]; 2];
+        let mut normals = [[[0.0; 3]; NCAND]; 2];
+        // Gaps and Hertz constants E* kappa of the candidates.
+        let mut gaps = [[0.0; NCAND]; 2];
+        let mut hertz = [[0.0; NCAND]; 2];
+        let mut single = [0.0; NCAND];
+        single[0] = 1.0;
         for (i, &(side, sg)) in SIDES.iter().enumerate() {
-            let ws: &WheelScalars = match side {
-                Side::Left => &entry.left,
-                Side::Right => &entry.right,
-            };
-            let beta = if self.s0.is_finite() { ws.beta } else { 0.0 };
-            let l_i = p.b_tape + ws.wheel_lateral;
-            let r = ws.rolling_radius;
-            let trig = AngleTrig {
-                psi: trig_psi,
-                phi: trig_phi,
-                beta: beta.sin_cos(),
-                delta: ws.contact_angle.sin_cos(),
-            };
-            let a = a_i2c(side, trig.delta, trig.beta, &w2i);
-            frames[i] = a;
-            let (sbe, cbe) = trig.beta;
-            // (3.29)/(3.30): left (r sin b, l, -r cos b), right (-r sin b, -l, -r cos b).
-            let ubar = [sg * r * sbe, sg * l_i, -r * cbe];
-            u[i] = mul(&w2i, &ubar);
-            let mut n = a[2];
-            if !self.decrowning {
-                n[0] = 0.0;
-            }
-            normals[i] = n;
             let v = if sg > 0.0 { env.v_left } else { env.v_right };
             let f = ((v - CREEP_SPEED_MIN) / CREEP_SPEED_MIN).clamp(0.0, 1.0);
             fade[i] = f;
-            if f > 0.0 {
-                let motion = WheelsetMotion {
-                    v,
-                    omega_w: s[OMW],
-                    y_dot: yd,
-                    z_dot: z_w_dot,
-                    psi,
-                    psi_dot: psi_abs_dot,
-                    phi,
-                    phi_dot,
+            let cands = match side {
+                Side::Left => &entry.left_candidates,
+                Side::Right => &entry.right_candidates,
+            };
+            for k in 0..NCAND {
+                gaps[i][k] = cands[k].gap;
+                hertz[i][k] = self.e_star * cands[k].hertz;
+            }
+            if self.two_point {
+                // Points that cannot carry load below POINT_LOAD_CAP are left out (exactly, up
+                // to that load): their gaps exceed the approach of the lowest point alone there.
+                let mut lo = 0;
+                for k in 1..NCAND {
+                    if gaps[i][k] < gaps[i][lo] {
+                        lo = k;
+                    }
+                }
+                let d_cap = (POINT_LOAD_CAP / hertz[i][lo]).powf(2.0 / 3.0);
+                for k in 0..NCAND {
+                    let rel = gaps[i][k] - gaps[i][lo];
+                    if k != lo && (rel.is_nan() || rel >= d_cap) {
+                        hertz[i][k] = 0.0;
+                    }
+                }
+            }
+            let split_ref = if self.two_point {
+                load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR))
+            } else {
+                single
+            };
+            for k in 0..npts {
+                if self.two_point && hertz[i][k] == 0.0 {
+                    continue;
+                }
+                let ws: &WheelScalars = match (self.two_point, side) {
+                    (true, _) => &cands[k].scalars,
+                    (false, Side::Left) => &entry.left,
+                    (false, Side::Right) => &entry.right,
                 };
-                let geo = ContactKinematics {
-                    delta: ws.contact_angle,
-                    r,
-                    s: if self.s0.is_finite() {
-                        ws.roller_radius
-                    } else {
-                        f64::INFINITY
-                    },
-                    l: l_i,
-                    beta,
-                    r0: p.r0,
-                    s0: self.s0,
+                let beta = if self.s0.is_finite() { ws.beta } else { 0.0 };
+                let l_i = p.b_tape + ws.wheel_lateral;
+                let r = ws.rolling_radius;
+                let trig = AngleTrig {
+                    psi: trig_psi,
+                    phi: trig_phi,
+                    beta: beta.sin_cos(),
+                    delta: ws.contact_angle.sin_cos(),
                 };
-                if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
-                    let nref = self.n_prev[i].max(N_FLOOR);
-                    let c = self.laws[i].forces(&xi, nref);
-                    per_n[i] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
-                    xis[i] = xi;
-                    speed[i] = v;
+                let a = a_i2c(side, trig.delta, trig.beta, &w2i);
+                frames[i][k] = a;
+                let (sbe, cbe) = trig.beta;
+                // (3.29)/(3.30): left (r sin b, l, -r cos b), right (-r sin b, -l, -r cos b).
+                let ubar = [sg * r * sbe, sg * l_i, -r * cbe];
+                u[i][k] = mul(&w2i, &ubar);
+                let mut n = a[2];
+                if !self.decrowning {
+                    n[0] = 0.0;
+                }
+                normals[i][k] = n;
+                if f > 0.0 {
+                    let motion = WheelsetMotion {
+                        v,
+                        omega_w: s[OMW],
+                        y_dot: yd,
+                        z_dot: z_w_dot,
+                        psi,
+                        psi_dot: psi_abs_dot,
+                        phi,
+                        phi_dot,
+                    };
+                    let geo = ContactKinematics {
+                        delta: ws.contact_angle,
+                        r,
+                        s: if self.s0.is_finite() {
+                            ws.roller_radius
+                        } else {
+                            f64::INFINITY
+                        },
+                        l: l_i,
+                        beta,
+                        r0: p.r0,
+                        s0: self.s0,
+                    };
+                    if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
+                        let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
+                        let c = self.law(i, k).forces(&xi, nref);
+                        per_n[i][k] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
+                        xis[i][k] = xi;
+                        speed[i] = v;
+                    }
                 }
             }
         }
 
-        // Normal loads from the vertical and roll balance of the constrained wheelset.
-        let mut col = [[0.0; 2]; 2];
+        // Normal loads from the vertical and roll balance of the constrained wheelset: per
+        // point and newton of its load the vertical force and roll moment, summed over the
+        // points with the fractions of the wheel load they carry.
+        let mut cols = [[[0.0; 2]; NCAND]; 2];
         for i in 0..2 {
-            let a = &frames[i];
-            let t = [
-                per_n[i][0] * a[0][0] + per_n[i][1] * a[1][0],
-                per_n[i][0] * a[0][1] + per_n[i][1] * a[1][1],
-                per_n[i][0] * a[0][2] + per_n[i][1] * a[1][2],
-            ];
-            let f = [
-                normals[i][0] + t[0],
-                normals[i][1] + t[1],
-                normals[i][2] + t[2],
-            ];
-            let m = cross(&u[i], &f);
-            col[i] = [f[2], m[0] + per_n[i][2] * normals[i][0]];
+            for k in 0..npts {
+                let a = &frames[i][k];
+                let pn = &per_n[i][k];
+                let nn = &normals[i][k];
+                let t = [
+                    pn[0] * a[0][0] + pn[1] * a[1][0],
+                    pn[0] * a[0][1] + pn[1] * a[1][1],
+                    pn[0] * a[0][2] + pn[1] * a[1][2],
+                ];
+                let f = [nn[0] + t[0], nn[1] + t[1], nn[2] + t[2]];
+                let m = cross(&u[i][k], &f);
+                cols[i][k] = [f[2], m[0] + pn[2] * nn[0]];
+            }
         }
         let rhs_z = -(susp_f[2] + p.m_w * env.acc_z);
         let rhs_x = -susp_m[0] - p.iy_w * s[OMW] * psi_abs_dot;
-        let det = col[0][0] * col[1][1] - col[1][0] * col[0][1];
-        let mut nl = (rhs_z * col[1][1] - col[1][0] * rhs_x) / det;
-        let mut nr = (col[0][0] * rhs_x - col[0][1] * rhs_z) / det;
-        let mut lift = false;
-        if !(nl.is_finite() && nr.is_finite()) {
-            nl = 0.0;
-            nr = 0.0;
-            lift = true;
-        } else if nl < 0.0 {
-            nl = 0.0;
-            nr = (rhs_z / col[1][0]).max(0.0);
-            lift = true;
-        } else if nr < 0.0 {
-            nr = 0.0;
-            nl = (rhs_z / col[0][0]).max(0.0);
-            lift = true;
+        let mut split = [single; 2];
+        if self.two_point {
+            for i in 0..2 {
+                split[i] = load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR));
+            }
         }
-        let loads_n = [nl, nr];
+        let mut lift = false;
+        let mut loads_n = [0.0; 2];
+        // Two passes with two points: the split at the step's start load, then at the loads.
+        for pass in 0..npts {
+            let mut col = [[0.0; 2]; 2];
+            for i in 0..2 {
+                col[i] = cols[i][0];
+                if split[i][0] != 1.0 {
+                    col[i] = [0.0; 2];
+                    for k in 0..npts {
+                        if split[i][k] > 0.0 {
+                            col[i][0] += split[i][k] * cols[i][k][0];
+                            col[i][1] += split[i][k] * cols[i][k][1];
+                        }
+                    }
+                }
+            }
+            let det = col[0][0] * col[1][1] - col[1][0] * col[0][1];
+            let mut nl = (rhs_z * col[1][1] - col[1][0] * rhs_x) / det;
+            let mut nr = (col[0][0] * rhs_x - col[0][1] * rhs_z) / det;
+            lift = false;
+            if !(nl.is_finite() && nr.is_finite()) {
+                nl = 0.0;
+                nr = 0.0;
+                lift = true;
+            } else if nl < 0.0 {
+                nl = 0.0;
+                nr = (rhs_z / col[1][0]).max(0.0);
+                lift = true;
+            } else if nr < 0.0 {
+                nr = 0.0;
+                nl = (rhs_z / col[0][0]).max(0.0);
+                lift = true;
+            }
+            loads_n = [nl, nr];
+            if pass + 1 < npts {
+                for i in 0..2 {
+                    split[i] = load_split(gaps[i], hertz[i], loads_n[i].max(N_FLOOR));
+                }
+            }
+        }
 
         // Forces and moments of the contacts on the wheelset.
         let mut wheels = [WheelOut::default(); 2];
@@ -586,44 +699,64 @@ impl Mechanics {
         let mut cm = [0.0; 3];
         let mut axle_moment = 0.0;
         for i in 0..2 {
-            let a = &frames[i];
-            let n = loads_n[i];
-            let c = [per_n[i][0] * n, per_n[i][1] * n, per_n[i][2] * n];
-            let t = [
-                c[0] * a[0][0] + c[1] * a[1][0],
-                c[0] * a[0][1] + c[1] * a[1][1],
-                c[0] * a[0][2] + c[1] * a[1][2],
-            ];
-            let nf = [n * normals[i][0], n * normals[i][1], n * normals[i][2]];
-            let f = [nf[0] + t[0], nf[1] + t[1], nf[2] + t[2]];
-            let spin = [
-                c[2] * normals[i][0],
-                c[2] * normals[i][1],
-                c[2] * normals[i][2],
-            ];
-            let mt = cross(&u[i], &t);
-            let mn = cross(&u[i], &nf);
-            for k in 0..3 {
-                cf[k] += f[k];
-                cm[k] += mt[k] + mn[k] + spin[k];
-            }
-            // Spin about the axle: tangential forces and spin moment only (the normal of a surface
-            // of revolution meets its axis).
-            axle_moment += (mt[0] + spin[0]) * axle[0]
-                + (mt[1] + spin[1]) * axle[1]
-                + (mt[2] + spin[2]) * axle[2];
-            wheels[i] = WheelOut {
-                n,
-                force: f,
-                tangential: t,
-                creep: c,
-                xi: xis[i],
+            let mut out = WheelOut {
                 v: speed[i],
                 fade: fade[i],
-                normal_yaw_moment: mn[2],
+                ..WheelOut::default()
             };
+            let mut first = true;
+            for k in 0..npts {
+                let n = split[i][k] * loads_n[i];
+                out.point_n[k] = n;
+                out.point_xi[k] = xis[i][k];
+                if split[i][k] <= 0.0 {
+                    continue;
+                }
+                let a = &frames[i][k];
+                let nn = &normals[i][k];
+                let pn = &per_n[i][k];
+                let c = [pn[0] * n, pn[1] * n, pn[2] * n];
+                let t = [
+                    c[0] * a[0][0] + c[1] * a[1][0],
+                    c[0] * a[0][1] + c[1] * a[1][1],
+                    c[0] * a[0][2] + c[1] * a[1][2],
+                ];
+                let nf = [n * nn[0], n * nn[1], n * nn[2]];
+                let f = [nf[0] + t[0], nf[1] + t[1], nf[2] + t[2]];
+                let spin = [c[2] * nn[0], c[2] * nn[1], c[2] * nn[2]];
+                let mt = cross(&u[i][k], &t);
+                let mn = cross(&u[i][k], &nf);
+                for q in 0..3 {
+                    cf[q] += f[q];
+                    cm[q] += mt[q] + mn[q] + spin[q];
+                }
+                // Spin about the axle: tangential forces and spin moment only (the normal of a
+                // surface of revolution meets its axis).
+                axle_moment += (mt[0] + spin[0]) * axle[0]
+                    + (mt[1] + spin[1]) * axle[1]
+                    + (mt[2] + spin[2]) * axle[2];
+                if first {
+                    out.force = f;
+                    out.tangential = t;
+                    out.creep = c;
+                    out.normal_yaw_moment = mn[2];
+                    out.xi = xis[i][k];
+                    first = false;
+                } else {
+                    for q in 0..3 {
+                        out.force[q] += f[q];
+                        out.tangential[q] += t[q];
+                        out.creep[q] += c[q];
+                    }
+                    out.normal_yaw_moment += mn[2];
+                    if split[i][k] > 0.5 {
+                        out.xi = xis[i][k];
+                    }
+                }
+            }
+            out.n = loads_n[i];
+            wheels[i] = out;
         }
-
         let mut rate = [0.0; NM];
         rate[XW] = s[XWD];
         rate[YW] = yd;
@@ -672,7 +805,17 @@ impl Mechanics {
             if w.fade <= 0.0 || w.v <= 0.0 {
                 continue;
             }
-            let f = self.laws[i].stiffness(w.n) * w.fade;
+            let f = if self.two_point {
+                let mut f = 0.0;
+                for k in 0..NCAND {
+                    if w.point_n[k] > 0.0 {
+                        f += self.law(i, k).stiffness(w.point_n[k]);
+                    }
+                }
+                f * w.fade
+            } else {
+                self.laws[i].stiffness(w.n) * w.fade
+            };
             let r2 = p.r0 * p.r0;
             let l2 = p.b_tape * p.b_tape;
             let s2 = if self.s0.is_finite() {
@@ -684,6 +827,75 @@ impl Mechanics {
         }
         rate
     }
+}
+
+/// Fractions of a wheel's normal load `n` (N) carried by its candidate points of gaps `gaps`
+/// (m, from the wheelset's rigid position) and Hertz constants `hertz` (E* kappa, N/m^1.5): by
+/// elastic compatibility each carries `N_k = hertz_k (delta - g_k)_+^(3/2)`, the common
+/// approach delta such that they sum to `n` (Newton from above on the convex, increasing sum:
+/// monotone convergence). Points whose gaps exceed the approach of the lowest one alone carry
+/// exactly nothing (fractions exactly 1 and 0). Allocation-free.
+// Negated comparisons on purpose: they reject NaN along with out-of-range values.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+pub fn load_split<const K: usize>(gaps: [f64; K], hertz: [f64; K], n: f64) -> [f64; K] {
+    let mut p = 0;
+    for k in 1..K {
+        if gaps[k] < gaps[p] {
+            p = k;
+        }
+    }
+    let mut only = [0.0; K];
+    only[p] = 1.0;
+    let hp = hertz[p];
+    if !(n > 0.0 && hp > 0.0) {
+        return only;
+    }
+    // Approach of the lowest point alone; gaps relative to it.
+    let d1 = (n / hp).powf(2.0 / 3.0);
+    let mut g = [0.0; K];
+    let mut others = false;
+    for k in 0..K {
+        g[k] = gaps[k] - gaps[p];
+        if k != p && g[k] < d1 && hertz[k] > 0.0 {
+            others = true;
+        } else if k != p {
+            g[k] = f64::INFINITY;
+        }
+    }
+    if !others {
+        return only;
+    }
+    let mut d = d1;
+    for _ in 0..60 {
+        let (mut f, mut df) = (-n, 0.0);
+        for k in 0..K {
+            let e = d - g[k];
+            if e > 0.0 {
+                let r = e.sqrt();
+                f += hertz[k] * e * r;
+                df += 1.5 * hertz[k] * r;
+            }
+        }
+        let step = f / df;
+        d -= step;
+        if !(step.abs() > 1e-13 * d) {
+            break;
+        }
+    }
+    let mut loads = [0.0; K];
+    let mut sum = 0.0;
+    for k in 0..K {
+        let e = d - g[k];
+        if e > 0.0 {
+            loads[k] = hertz[k] * e * e.sqrt();
+            sum += loads[k];
+        }
+    }
+    let mut out = [0.0; K];
+    for k in 0..K {
+        out[k] = loads[k] / sum;
+    }
+    out
 }
 
 /// Buffers and settings of the contact core evaluation (allocated once).
@@ -717,8 +929,21 @@ impl ContactCore {
         model: NormalModel,
         mu: f64,
     ) -> Self {
+        Self::new_with(geometry, table, material, model, mu, false)
+    }
+
+    /// As [`ContactCore::new`]; with `two_point` on the sections of both candidate points of
+    /// each wheel (for [`Mechanics::two_point`]; twice the memory and build time).
+    pub fn new_with(
+        geometry: &ContactGeometry,
+        table: &GeometryTable,
+        material: Material,
+        model: NormalModel,
+        mu: f64,
+        two_point: bool,
+    ) -> Self {
         let mut core = Self::with_sections(
-            Arc::new(SectionsTable::build(geometry, table)),
+            Arc::new(SectionsTable::build_with(geometry, table, two_point)),
             material,
             model,
             mu,
@@ -813,32 +1038,72 @@ impl ContactCore {
         e: &Eval,
     ) -> Result<(), CoreError> {
         let w = &e.wheels[i];
-        let n = w.n;
-        if n <= 0.0 {
+        if w.n <= 0.0 {
             return Ok(());
         }
-        match (&self.geometry, self.exact_sections) {
-            (Some(geometry), true) => {
-                let ws = match side {
-                    Side::Left => &e.entry.left,
-                    Side::Right => &e.entry.right,
-                };
-                let point = ContactPoint {
-                    wheel_lateral: ws.wheel_lateral,
-                    rail_lateral: ws.rail_lateral,
-                    x: ws.x,
-                    l: mech.p.b_tape + ws.wheel_lateral,
-                    rolling_radius: ws.rolling_radius,
-                    roller_radius: ws.roller_radius,
-                    contact_angle: ws.contact_angle,
-                    contact_angle_track: ws.contact_angle_track,
-                    beta: ws.beta,
-                    theta: 0.0,
-                    gap: 0.0,
-                };
+        if !mech.two_point {
+            self.fill_sections(mech, side, y, psi, e, None);
+            if let Some(law) = self.point_law(&mech.laws[i], w.n, &w.xi, w, side)? {
+                mech.laws[i] = law;
+            }
+            return Ok(());
+        }
+        // A candidate's contact core only where it carries load.
+        let mut result = Ok(());
+        for k in 0..NCAND {
+            let n = w.point_n[k];
+            if n.is_nan() || n <= POINT_CORE_MIN_LOAD {
+                continue;
+            }
+            self.fill_sections(mech, side, y, psi, e, Some(k));
+            match self.point_law(mech.law(i, k), n, &w.point_xi[k], w, side) {
+                Ok(Some(law)) => {
+                    if k == 0 {
+                        mech.laws[i] = law;
+                    } else {
+                        mech.flange_laws[i][k - 1] = law;
+                    }
+                }
+                Ok(None) => {}
+                Err(err) => result = Err(err),
+            }
+        }
+        result
+    }
+
+    /// The sections of `side`'s primary point (`candidate` None) or of a candidate into
+    /// `self.sections`.
+    fn fill_sections(
+        &mut self,
+        mech: &Mechanics,
+        side: Side,
+        y: f64,
+        psi: f64,
+        e: &Eval,
+        candidate: Option<usize>,
+    ) {
+        let (ws, cands) = match side {
+            Side::Left => (&e.entry.left, &e.entry.left_candidates),
+            Side::Right => (&e.entry.right, &e.entry.right_candidates),
+        };
+        let point = |ws: &WheelScalars, gap: f64| ContactPoint {
+            wheel_lateral: ws.wheel_lateral,
+            rail_lateral: ws.rail_lateral,
+            x: ws.x,
+            l: mech.p.b_tape + ws.wheel_lateral,
+            rolling_radius: ws.rolling_radius,
+            roller_radius: ws.roller_radius,
+            contact_angle: ws.contact_angle,
+            contact_angle_track: ws.contact_angle_track,
+            beta: ws.beta,
+            theta: 0.0,
+            gap,
+        };
+        match (&self.geometry, self.exact_sections, candidate) {
+            (Some(geometry), true, None) => {
                 *self.sections = geometry.sections_at(
                     side,
-                    &point,
+                    &point(ws, 0.0),
                     None,
                     -y,
                     e.entry.roll,
@@ -847,11 +1112,42 @@ impl ContactCore {
                     mech.table.surface(),
                 );
             }
+            (Some(geometry), true, Some(k)) => {
+                let pts: [ContactPoint; NCAND] =
+                    std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
+                *self.sections = geometry.sections_cut(
+                    side,
+                    &pts[k],
+                    &cutting_candidates(&pts, k),
+                    crate::geometry::CANDIDATE_MIN_HALF_WIDTH,
+                    -y,
+                    e.entry.roll,
+                    e.entry.height,
+                    psi,
+                    mech.table.surface(),
+                );
+            }
             // The table's lateral coordinate is -y (towards the right rail).
-            _ => self
+            (_, _, None) => self
                 .sections_table
                 .lookup_into(side, -y, psi, &mut self.sections),
+            (_, _, Some(k)) => {
+                self.sections_table
+                    .lookup_candidate_into(side, k, -y, psi, &mut self.sections)
+            }
         }
+    }
+
+    /// The creep law from the normal problem on `self.sections` at load `n` and FASTSIM at the
+    /// creepages `xi` (`None` when there is no patch; `base` gives the law's other fields).
+    fn point_law(
+        &mut self,
+        base: &CreepLaw,
+        n: f64,
+        xi: &Creepage,
+        w: &WheelOut,
+        side: Side,
+    ) -> Result<Option<CreepLaw>, CoreError> {
         let k = solve_normal_with(
             self.model,
             &self.sections,
@@ -872,9 +1168,9 @@ impl ContactCore {
             Side::Left => 1.0,
         };
         let local = Creepage {
-            xi_x: w.xi.xi_x,
-            xi_y: mirror * w.xi.xi_y,
-            xi_z: mirror * w.xi.xi_z,
+            xi_x: xi.xi_x,
+            xi_y: mirror * xi.xi_y,
+            xi_z: mirror * xi.xi_z,
         };
         let (mut fx, mut fy, mut mz) = (0.0, 0.0, 0.0);
         let mut main = 0;
@@ -888,11 +1184,11 @@ impl ContactCore {
             mz += mirror * t.mz;
         }
         if k == 0 {
-            return Ok(());
+            return Ok(None);
         }
         let pm = &self.patches[main];
         let coef = KalkerTable::get()?.lookup(pm.a / pm.b, self.material.poisson_ratio)?;
-        let law = &mut mech.laws[i];
+        let mut law = *base;
         law.n_ref = n;
         law.c_ref = (pm.a * pm.b).sqrt();
         law.c11 = coef.c11;
@@ -901,12 +1197,20 @@ impl ContactCore {
         law.c33 = coef.c33;
         law.correction = [0.0; 3];
         if w.fade > 0.0 {
-            let lin = law.linear(&w.xi, n);
+            let lin = law.linear(xi, n);
             law.correction = [(fx - lin[0]) / n, (fy - lin[1]) / n, (mz - lin[2]) / n];
         }
-        Ok(())
+        Ok(Some(law))
     }
 }
+
+/// Wheel load (N) up to which a candidate's exclusion from the right-hand side is exact: one
+/// whose gap exceeds the approach of the wheel's lowest point alone at this load carries
+/// nothing below it (10 times the static wheel load of the shipped rig).
+const POINT_LOAD_CAP: f64 = 1.0e6;
+
+/// Least load (N) of a candidate point for its contact core to run.
+const POINT_CORE_MIN_LOAD: f64 = 1.0;
 
 /// One classical RK4 step `h` of `x' = f(x)` on a fixed-size state.
 #[inline]
@@ -934,4 +1238,65 @@ pub fn rk4<const N: usize>(
         out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::load_split;
+
+    /// E* kappa of a typical tread (1e11 N/m^1.5: 110 kN at an approach of about 0.05 mm).
+    const H: f64 = 1.0e11;
+
+    #[test]
+    fn load_split_single_point_limit_is_exact() {
+        // The other point's gap beyond the approach of the primary alone: nothing on it.
+        let d1 = (110e3 / H).powf(2.0 / 3.0);
+        for g in [d1 * 1.0001, 1e-3, 1.0] {
+            assert_eq!(load_split([0.0, g], [H, 0.5 * H], 110e3), [1.0, 0.0]);
+            assert_eq!(load_split([g, 0.0], [0.5 * H, H], 110e3), [0.0, 1.0]);
+        }
+    }
+
+    #[test]
+    fn load_split_rigid_two_point_contact_loads_both_by_hertz() {
+        // Both touch (g = 0): N_k ~ kappa_k, the common approach carries the sum.
+        let w = load_split([0.0, 0.0], [H, 3.0 * H], 100e3);
+        assert!(
+            (w[0] - 0.25).abs() < 1e-12 && (w[1] - 0.75).abs() < 1e-12,
+            "{w:?}"
+        );
+        // A small gap: both loaded, the nearer more, compatibility holds.
+        let (g, n) = (1e-5, 100e3);
+        let w = load_split([0.0, g], [H, H], n);
+        assert!(w[0] > w[1] && w[1] > 0.0, "{w:?}");
+        let d0 = (w[0] * n / H).powf(2.0 / 3.0);
+        let d1 = (w[1] * n / H).powf(2.0 / 3.0);
+        assert!(
+            (d0 - (d1 + g)).abs() < 1e-12,
+            "approaches {d0} and {d1} + {g}"
+        );
+        assert!((w[0] + w[1] - 1.0).abs() < 1e-15);
+    }
+
+    /// The secondary's share grows continuously as its gap closes: steps of 0.01 um in the gap
+    /// change the fractions by less than 1e-3.
+    #[test]
+    fn load_split_is_continuous_in_the_gap() {
+        let n = 110e3;
+        let mut prev = load_split([0.0, 2e-4], [H, 2.0 * H], n);
+        for i in (0..=20_000).rev() {
+            let g = 1e-8 * i as f64;
+            let w = load_split([0.0, g], [H, 2.0 * H], n);
+            assert!(
+                (w[1] - prev[1]).abs() < 1e-3,
+                "gap {g}: {w:?} after {prev:?}"
+            );
+            assert!(w[1] >= prev[1]);
+            prev = w;
+        }
+        // Mirror: swapping the points swaps the fractions.
+        let a = load_split([0.0, 3e-5], [H, 2.0 * H], n);
+        let b = load_split([3e-5, 0.0], [2.0 * H, H], n);
+        assert_eq!(a, [b[1], b[0]]);
+    }
 }
