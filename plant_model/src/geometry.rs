@@ -1109,6 +1109,27 @@ pub struct WheelScalars {
     pub beta: f64,
 }
 
+impl WheelScalars {
+    /// The contact point these scalars describe, at lever arm `l` (m) from the wheelset centre
+    /// and separation `gap` (m) from the wheelset's rigid position; theta = 0 (the table's
+    /// points lie in the plane of the axle).
+    pub fn point(&self, l: f64, gap: f64) -> ContactPoint {
+        ContactPoint {
+            wheel_lateral: self.wheel_lateral,
+            rail_lateral: self.rail_lateral,
+            x: self.x,
+            l,
+            rolling_radius: self.rolling_radius,
+            roller_radius: self.roller_radius,
+            contact_angle: self.contact_angle,
+            contact_angle_track: self.contact_angle_track,
+            beta: self.beta,
+            theta: 0.0,
+            gap,
+        }
+    }
+}
+
 /// One candidate point of a wheel as the table interpolates it (module doc, "Two candidate
 /// points").
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -1457,19 +1478,7 @@ impl SectionsTable {
             let psi =
                 grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64;
             let e = unpack(node, rail);
-            let point = |ws: &WheelScalars, gap: f64| ContactPoint {
-                wheel_lateral: ws.wheel_lateral,
-                rail_lateral: ws.rail_lateral,
-                x: ws.x,
-                l: e.l,
-                rolling_radius: ws.rolling_radius,
-                roller_radius: ws.roller_radius,
-                contact_angle: ws.contact_angle,
-                contact_angle_track: ws.contact_angle_track,
-                beta: ws.beta,
-                theta: 0.0,
-                gap,
-            };
+            let point = |ws: &WheelScalars, gap: f64| ws.point(e.l, gap);
             for k in 0..slots {
                 let mut angles = [0.0; 2];
                 for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
@@ -2169,19 +2178,7 @@ mod tests {
                 } else {
                     &e.left
                 };
-                let p = ContactPoint {
-                    wheel_lateral: ws.wheel_lateral,
-                    rail_lateral: ws.rail_lateral,
-                    x: ws.x,
-                    l: e.l,
-                    rolling_radius: ws.rolling_radius,
-                    roller_radius: ws.roller_radius,
-                    contact_angle: ws.contact_angle,
-                    contact_angle_track: ws.contact_angle_track,
-                    beta: ws.beta,
-                    theta: 0.0,
-                    gap: 0.0,
-                };
+                let p = ws.point(e.l, 0.0);
                 let old = g.sections_at(side, &p, None, y, e.roll, e.height, psi, ROLLER1);
                 let tab = st.lookup(side, y, psi);
                 assert_eq!(tab.y0, exact.y0);

@@ -1086,19 +1086,7 @@ impl ContactCore {
             Side::Left => (&e.entry.left, &e.entry.left_candidates),
             Side::Right => (&e.entry.right, &e.entry.right_candidates),
         };
-        let point = |ws: &WheelScalars, gap: f64| ContactPoint {
-            wheel_lateral: ws.wheel_lateral,
-            rail_lateral: ws.rail_lateral,
-            x: ws.x,
-            l: mech.p.b_tape + ws.wheel_lateral,
-            rolling_radius: ws.rolling_radius,
-            roller_radius: ws.roller_radius,
-            contact_angle: ws.contact_angle,
-            contact_angle_track: ws.contact_angle_track,
-            beta: ws.beta,
-            theta: 0.0,
-            gap,
-        };
+        let point = |ws: &WheelScalars, gap: f64| ws.point(mech.p.b_tape + ws.wheel_lateral, gap);
         match (&self.geometry, self.exact_sections, candidate) {
             (Some(geometry), true, None) => {
                 *self.sections = geometry.sections_at(
