@@ -323,6 +323,25 @@ fn backend_log_event(e: &BackendEvent, t: f64, k: u64) -> LogEvent {
     }
 }
 
+/// The warning logged once when the loop has overrun `overrun_alarm_after` times in a row with a
+/// backend that moves only when stepped (no allocation).
+fn overrun_warning(t: f64, k: u64) -> LogEvent {
+    let mut text = EventText::EMPTY;
+    let _ = write!(
+        text,
+        "overruns in a row (plant on the tick's clock: the test goes on)"
+    );
+    LogEvent {
+        time: t,
+        tick: k,
+        kind: EventKind::Warning,
+        code: 101,
+        a: 0.0,
+        b: 0.0,
+        text,
+    }
+}
+
 /// Moves the backend's events into the log's event queue (bounded, lock-free: a full queue
 /// counts a drop).
 fn log_backend_events<B: Backend, S: RecordSink>(backend: &mut B, sink: &mut S, t: f64, k: u64) {
@@ -376,6 +395,8 @@ struct Tally {
     stop_cause: Option<StopCause>,
     /// The backend has reported a fault (counted once as an alarm).
     backend_faulted: bool,
+    /// The overrun alarm has been reported as a warning (a backend on the tick's clock).
+    overrun_warned: bool,
     /// Ticks to log after the run reached a final state (so the end is in the log).
     tail: u32,
     /// The next scripted command to give.
@@ -393,6 +414,7 @@ impl Tally {
             alarms: 0,
             stop_cause: None,
             backend_faulted: false,
+            overrun_warned: false,
             tail: 10,
             next_scripted: 0,
         }
@@ -426,9 +448,11 @@ impl<B: Backend, S: RecordSink> Tick for RunTick<'_, B, S> {
             }
             queue.pop()
         });
+        // Overruns in a row stop a test only where the other side is late with the tick.
+        let overrun_stops = info.overrun_alarm && self.backend.runs_on_its_own_clock();
         let mut out = self
             .ctl
-            .tick(info.t, &tally.y, &mut requests, info.overrun_alarm);
+            .tick(info.t, &tally.y, &mut requests, overrun_stops);
         tally.next_scripted = next;
 
         let dt = self.ctl.dt();
@@ -446,6 +470,11 @@ impl<B: Backend, S: RecordSink> Tick for RunTick<'_, B, S> {
         }
         // What the backend noticed first: it comes before the controller's reaction.
         log_backend_events(self.backend, self.sink, info.t, info.k);
+        if info.overrun_alarm && !overrun_stops && !tally.overrun_warned {
+            tally.overrun_warned = true;
+            tally.warnings += 1;
+            self.sink.event(overrun_warning(info.t, info.k));
+        }
         let fb = feedback(&tally.y);
         for (c, (r, y)) in out.references.iter().zip(fb).enumerate() {
             let e = (r - y).abs();

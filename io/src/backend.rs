@@ -41,6 +41,15 @@ pub trait Backend {
         None
     }
 
+    /// Whether the other side moves on its own clock, so that a late tick reaches it late: the
+    /// rig's drives do. The run stops after the rig file's `overrun_alarm_after` overruns in a
+    /// row only for such a backend; for one that moves only when the tick steps it (the
+    /// in-process plant), a late tick stretches the wall clock but leaves the simulated motion
+    /// exactly as it would have been on time, so the overruns are a warning there.
+    fn runs_on_its_own_clock(&self) -> bool {
+        true
+    }
+
     /// The test is over (after the last exchange, outside the loop's deadlines): e.g. the
     /// drives are stopped. Events it causes are popped and logged after it.
     fn end(&mut self) {}

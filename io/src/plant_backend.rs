@@ -9,4 +9,9 @@ impl Backend for RigPlant {
     fn exchange(&mut self, commands: &Commands, dt: f64) -> Result<Measurements, BackendError> {
         Ok(self.step(commands, dt))
     }
+
+    /// The plant moves only when it is stepped: a late tick leaves its motion unchanged.
+    fn runs_on_its_own_clock(&self) -> bool {
+        false
+    }
 }

@@ -164,3 +164,82 @@ fn a_watchdog_stop_is_an_alarm_in_the_summary() {
     );
     assert_eq!(summary.alarms, 1, "{}", summary.to_text());
 }
+
+/// Fresh measurements every tick, but ticks `slow.0..slow.1` take 3 ms (three periods at the
+/// shipped 1 kHz), so the loop overruns on each of them; `own_clock` says whether the other side
+/// moves on its own clock (the rig's drives) or only when stepped (the in-process plant).
+struct Slow {
+    k: u64,
+    time: f64,
+    slow: (u64, u64),
+    own_clock: bool,
+}
+
+impl Backend for Slow {
+    fn exchange(&mut self, _: &Commands, dt: f64) -> Result<Measurements, BackendError> {
+        if (self.slow.0..self.slow.1).contains(&self.k) {
+            std::thread::sleep(std::time::Duration::from_millis(3));
+        }
+        self.k += 1;
+        self.time += dt;
+        Ok(Measurements {
+            time: self.time,
+            ..Measurements::default()
+        })
+    }
+
+    fn runs_on_its_own_clock(&self) -> bool {
+        self.own_clock
+    }
+}
+
+fn run_slow(own_clock: bool) -> (rig_controller::run::Summary, Vec<rig_io::log::Event>) {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let test = rig_config::load_test(&rig_config::default_test_path()).expect("shipped test");
+    let n = u64::from(rig.config.control_loop.overrun_alarm_after);
+    let dir = tempfile::tempdir().expect("tmp");
+    let log = dir.path().join("run.mcap");
+    let mut backend = Slow {
+        k: 0,
+        time: 0.0,
+        slow: (50, 50 + 2 * n),
+        own_clock,
+    };
+    let opts = RunOptions {
+        batch: false,
+        duration_s: Some(0.5),
+        log: Some(log.clone()),
+        stdin_commands: false,
+        socket: None,
+        scripted: Vec::new(),
+    };
+    let summary = run(&rig, &test, &mut backend, "slow", &opts).expect("run");
+    let file = rig_io::log::read(&log).expect("log reads back");
+    (summary, file.events().to_vec())
+}
+
+/// Real time: `overrun_alarm_after` overruns in a row stop the test on a backend that moves on
+/// its own clock (the drives were commanded late), and are a warning, logged once, on one that
+/// moves only when stepped (the in-process plant's motion is the same as on time).
+#[test]
+fn overruns_in_a_row_stop_a_rig_and_warn_on_the_plant() {
+    let (rig_run, _) = run_slow(true);
+    assert_eq!(
+        rig_run.stop_cause.as_deref(),
+        Some("overruns in a row"),
+        "{}",
+        rig_run.to_text()
+    );
+    assert_eq!(rig_run.alarms, 1, "{}", rig_run.to_text());
+
+    let (plant_run, events) = run_slow(false);
+    assert_eq!(plant_run.stop_cause, None, "{}", plant_run.to_text());
+    assert_eq!(plant_run.alarms, 0, "{}", plant_run.to_text());
+    assert_eq!(plant_run.warnings, 1, "{}", plant_run.to_text());
+    assert_eq!(plant_run.ticks, 500, "{}", plant_run.to_text());
+    let warned: Vec<_> = events
+        .iter()
+        .filter(|e| e.kind == EventKind::Warning && e.text.as_str().starts_with("overruns"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{events:?}");
+}
