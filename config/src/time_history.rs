@@ -60,6 +60,95 @@ pub fn split_header(h: &str) -> Option<(&str, &str)> {
     Some((h[..open].trim(), h[open + 1..close].trim()))
 }
 
+/// The data rows of a [`csv_reader`] table whose header has been read: for each row, the fields
+/// of `cols` (column index, factor to SI) as finite numbers times their factor, handed to `each`
+/// with the row's line. A row that cannot be read, has another number of fields than the header,
+/// or has a field that is not a finite number is reported in `problems` (file, line, column and
+/// header) and not handed on; the other rows still are.
+pub fn numeric_rows(
+    reader: &mut csv::Reader<&[u8]>,
+    file: &Path,
+    headers: &csv::StringRecord,
+    cols: &[(usize, f64)],
+    problems: &mut Diagnostics,
+    mut each: impl FnMut(usize, &[f64], &mut Diagnostics),
+) {
+    let mut row = Vec::with_capacity(cols.len());
+    for rec in reader.records() {
+        let rec = match rec {
+            Ok(r) => r,
+            Err(e) => {
+                let line = e.position().map_or(0, |p| p.line() as usize);
+                problems.push(diag(
+                    file,
+                    line,
+                    1,
+                    "",
+                    format!("unreadable row: {e}"),
+                    None,
+                ));
+                continue;
+            }
+        };
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        if rec.len() != headers.len() {
+            problems.push(diag(
+                file,
+                line,
+                1,
+                "",
+                format!("row has {} fields, the header {}", rec.len(), headers.len()),
+                None,
+            ));
+            continue;
+        }
+        row.clear();
+        for &(col, f) in cols {
+            let s = rec.get(col).unwrap_or("");
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => row.push(v * f),
+                _ => problems.push(diag(
+                    file,
+                    line,
+                    col + 1,
+                    headers.get(col).unwrap_or(""),
+                    format!("`{s}` is not a finite number"),
+                    None,
+                )),
+            }
+        }
+        if row.len() == cols.len() {
+            each(line, &row, problems);
+        }
+    }
+}
+
+/// Whether the time `t` (s) of the row at `line`, column `col` increases on the previous row's
+/// `prev`; if not, says so in `problems`.
+pub fn time_increases(
+    file: &Path,
+    line: usize,
+    col: usize,
+    t: f64,
+    prev: Option<f64>,
+    problems: &mut Diagnostics,
+) -> bool {
+    match prev {
+        Some(prev) if t <= prev => {
+            problems.push(diag(
+                file,
+                line,
+                col + 1,
+                "time",
+                format!("time {t} s does not increase (previous row: {prev} s)"),
+                Some(format!("> {prev}")),
+            ));
+            false
+        }
+        _ => true,
+    }
+}
+
 fn diag(
     file: &Path,
     line: usize,
@@ -199,92 +288,36 @@ pub fn parse(file: &Path, text: &str, claimed: &[String]) -> Result<TimeHistory,
     if !problems.is_empty() {
         return Err(problems);
     }
-    let mut time = Vec::new();
+    let mut time: Vec<f64> = Vec::new();
     let mut values = vec![Vec::new(); channels.len()];
-    for rec in reader.records() {
-        let rec = match rec {
-            Ok(r) => r,
-            Err(e) => {
-                let line = e.position().map_or(0, |p| p.line() as usize);
-                problems.push(diag(
-                    file,
-                    line,
-                    1,
-                    "",
-                    format!("unreadable row: {e}"),
-                    None,
-                ));
-                continue;
+    let cols: Vec<(usize, f64)> = std::iter::once((0, 1.0)).chain(factors).collect();
+    numeric_rows(
+        &mut reader,
+        file,
+        &headers,
+        &cols,
+        &mut problems,
+        |line, row, problems| {
+            let t = row[0];
+            if !time_increases(file, line, 0, t, time.last().copied(), problems) {
+                return;
             }
-        };
-        let line = rec.position().map_or(0, |p| p.line() as usize);
-        if rec.len() != headers.len() {
-            problems.push(diag(
-                file,
-                line,
-                1,
-                "",
-                format!("row has {} fields, the header {}", rec.len(), headers.len()),
-                None,
-            ));
-            continue;
-        }
-        let mut row_ok = true;
-        let parse_field = |col: usize, problems: &mut Diagnostics| -> Option<f64> {
-            let s = rec.get(col).unwrap_or("");
-            match s.parse::<f64>() {
-                Ok(v) if v.is_finite() => Some(v),
-                _ => {
-                    problems.push(diag(
-                        file,
-                        line,
-                        col + 1,
-                        headers.get(col).unwrap_or(""),
-                        format!("`{s}` is not a finite number"),
-                        None,
-                    ));
-                    None
-                }
-            }
-        };
-        let t = parse_field(0, &mut problems);
-        let mut row = Vec::with_capacity(factors.len());
-        for &(col, f) in &factors {
-            match parse_field(col, &mut problems) {
-                Some(v) => row.push(v * f),
-                None => row_ok = false,
-            }
-        }
-        let Some(t) = t else { continue };
-        if let Some(&prev) = time.last() {
-            if t <= prev {
+            if time.is_empty() && t < 0.0 {
                 problems.push(diag(
                     file,
                     line,
                     1,
                     "time",
-                    format!("time {t} s does not increase (previous row: {prev} s)"),
-                    Some(format!("> {prev}")),
+                    format!("time {t} s is negative"),
+                    Some(">= 0".into()),
                 ));
-                continue;
             }
-        } else if t < 0.0 {
-            problems.push(diag(
-                file,
-                line,
-                1,
-                "time",
-                format!("time {t} s is negative"),
-                Some(">= 0".into()),
-            ));
-        }
-        if row_ok {
             time.push(t);
-            for (c, v) in row.into_iter().enumerate() {
-                values[c].push(v);
+            for (c, v) in row[1..].iter().enumerate() {
+                values[c].push(*v);
             }
-        }
-    }
+        },
+    );
     if problems.is_empty() && time.len() < 2 {
         problems.push(diag(
             file,

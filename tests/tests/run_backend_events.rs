@@ -8,6 +8,18 @@ use rig_io::backend::{Backend, BackendError, BackendEvent};
 use rig_io::log::{EventKind, EventText};
 use rig_plant::plant::{Commands, Measurements};
 
+/// A run of `duration_s` without operator input, in batch or real time.
+fn options(batch: bool, duration_s: f64, log: Option<std::path::PathBuf>) -> RunOptions {
+    RunOptions {
+        batch,
+        duration_s: Some(duration_s),
+        log,
+        stdin_commands: false,
+        socket: None,
+        scripted: Vec::new(),
+    }
+}
+
 /// Answers every tick with fresh (zero) measurements; says something at tick `say_at`, fails
 /// at tick `fault_at`, and says goodbye in `end`.
 struct Scripted {
@@ -72,14 +84,7 @@ fn backend_events_are_logged_at_their_tick_before_the_stop_and_at_the_end() {
         queued: Vec::new(),
         ended: 0,
     };
-    let opts = RunOptions {
-        batch: true,
-        duration_s: Some(2.0),
-        log: Some(log.clone()),
-        stdin_commands: false,
-        socket: None,
-        scripted: Vec::new(),
-    };
+    let opts = options(true, 2.0, Some(log.clone()));
     let summary = run(&rig, &test, &mut backend, "scripted", &opts).expect("run");
     assert_eq!(backend.ended, 1, "end() once, after the loop");
     assert_eq!(summary.stop_cause.as_deref(), Some("scripted fault"));
@@ -149,14 +154,7 @@ fn a_watchdog_stop_is_an_alarm_in_the_summary() {
         time: 0.0,
         stale_from: 200,
     };
-    let opts = RunOptions {
-        batch: true,
-        duration_s: Some(3.0),
-        log: None,
-        stdin_commands: false,
-        socket: None,
-        scripted: Vec::new(),
-    };
+    let opts = options(true, 3.0, None);
     let summary = run(&rig, &test, &mut backend, "quiet", &opts).expect("run");
     assert_eq!(
         summary.stop_cause.as_deref(),
@@ -205,14 +203,7 @@ fn run_slow(own_clock: bool) -> (rig_controller::run::Summary, Vec<rig_io::log::
         slow: (50, 50 + 2 * n),
         own_clock,
     };
-    let opts = RunOptions {
-        batch: false,
-        duration_s: Some(0.5),
-        log: Some(log.clone()),
-        stdin_commands: false,
-        socket: None,
-        scripted: Vec::new(),
-    };
+    let opts = options(false, 0.5, Some(log.clone()));
     let summary = run(&rig, &test, &mut backend, "slow", &opts).expect("run");
     let file = rig_io::log::read(&log).expect("log reads back");
     (summary, file.events().to_vec())

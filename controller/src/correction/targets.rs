@@ -25,7 +25,7 @@
 
 use rig_config::LoadedRig;
 use rig_config::diag::{Diagnostic, Diagnostics};
-use rig_config::time_history::csv_reader;
+use rig_config::time_history::{csv_reader, numeric_rows, time_increases};
 use rig_plant::geometry::GeometryTable;
 use rig_plant::rig::RigPlantError;
 use rig_plant::track::{TrackCase, TrackError, TrackRun};
@@ -497,72 +497,32 @@ impl Targets {
         }
         let cols: [(usize, f64); 10] = at.map(|a| a.unwrap_or((0, 1.0)));
         let mut t = Targets::with_capacity(0);
-        for rec in reader.records() {
-            let rec = match rec {
-                Ok(r) => r,
-                Err(e) => {
-                    let line = e.position().map_or(0, |p| p.line() as usize);
-                    problems.push(diag(file, line, 1, "", format!("unreadable row: {e}")));
-                    continue;
-                }
-            };
-            let line = rec.position().map_or(0, |p| p.line() as usize);
-            if rec.len() != headers.len() {
-                problems.push(diag(
+        numeric_rows(
+            &mut reader,
+            file,
+            &headers,
+            &cols,
+            &mut problems,
+            |line, row, problems| {
+                if !time_increases(
                     file,
                     line,
-                    1,
-                    "",
-                    format!("row has {} fields, the header {}", rec.len(), headers.len()),
-                ));
-                continue;
-            }
-            let mut row = [0.0; 10];
-            let mut ok = true;
-            for (j, &(col, f)) in cols.iter().enumerate() {
-                let s = rec.get(col).unwrap_or("");
-                match s.parse::<f64>() {
-                    Ok(v) if v.is_finite() => row[j] = v * f,
-                    _ => {
-                        problems.push(diag(
-                            file,
-                            line,
-                            col + 1,
-                            headers.get(col).unwrap_or(""),
-                            format!("`{s}` is not a finite number"),
-                        ));
-                        ok = false;
-                    }
+                    cols[0].0,
+                    row[0],
+                    t.time.last().copied(),
+                    problems,
+                ) {
+                    return;
                 }
-            }
-            if !ok {
-                continue;
-            }
-            if let Some(&prev) = t.time.last()
-                && row[0] <= prev
-            {
-                {
-                    problems.push(diag(
-                        file,
-                        line,
-                        cols[0].0 + 1,
-                        "time",
-                        format!(
-                            "time {} s does not increase (previous row: {prev} s)",
-                            row[0]
-                        ),
-                    ));
-                    continue;
+                t.time.push(row[0]);
+                t.speed.push(row[1]);
+                t.curvature.push(row[2]);
+                for k in 0..6 {
+                    t.forces[k].push(row[3 + k]);
                 }
-            }
-            t.time.push(row[0]);
-            t.speed.push(row[1]);
-            t.curvature.push(row[2]);
-            for k in 0..6 {
-                t.forces[k].push(row[3 + k]);
-            }
-            t.angle_of_attack.push(row[9]);
-        }
+                t.angle_of_attack.push(row[9]);
+            },
+        );
         if problems.is_empty() && t.len() < 2 {
             problems.push(diag(
                 file,
