@@ -23,6 +23,10 @@ pub const EPSILON: f64 = 0.5;
 /// Compression coefficient alpha of (3.14) and (3.17).
 pub const ALPHA: f64 = 0.01;
 
+/// Section samples at or above this gap lie beyond a profile (the geometry's far sentinel of
+/// 1 m): no contact can reach them.
+const PROFILE_END: f64 = 0.1;
+
 /// The yawed sections of one solve (also the undeformed separation of the exact half-space
 /// reference, [`super::halfspace`]).
 pub(crate) struct Yawed {
@@ -32,6 +36,10 @@ pub(crate) struct Yawed {
     z_rail: Curve,
     sin: f64,
     cos: f64,
+    /// Lateral extent of the interpenetration region: `f_width(y) = min over x` of the
+    /// separation on the strip at y, `f(y) + min_x [z_w(x) + z_r(x, y) - z_r(0, y)]` (the left
+    /// side of (3.10) plus f). Equal to f at zero yaw; see [`Yawed::strip_floor`].
+    pub(crate) f_width: Curve,
 }
 
 /// Arc height of a roller of radius r at the circumferential distance x0 from its top
@@ -72,7 +80,7 @@ impl Yawed {
             let (h, _) = arc_height(radius_at(&r_roller, rail, y0), -y * sin);
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
         }
-        Yawed {
+        let mut yawed = Yawed {
             sec: Sections {
                 f: Curve::new(&s.y0, v),
                 r_wheel: Curve::new(&s.y0, s.r_wheel),
@@ -82,7 +90,83 @@ impl Yawed {
             z_rail,
             sin,
             cos,
+            f_width: Curve::new(&s.y0, v),
+        };
+        if s.psi != 0.0 {
+            let mut w = v;
+            for k in 0..SECTION_SAMPLES {
+                w[k] = v[k] + yawed.strip_floor(s.y0[k]);
+            }
+            yawed.f_width = Curve::new(&s.y0, w);
         }
+        yawed
+    }
+
+    /// Quadratic model of the left side of (3.10) on the strip at y,
+    /// `z_w(x) + z_r(x, y) - z_r(0, y) ~ slope x + curv x^2`: the wheel's rolling circle (3.4),
+    /// the yawed rail profile's curvature and the roller's circle; the value, slope and
+    /// half the second derivative at x = 0, with the rolling radius R_cw.
+    #[inline]
+    fn rolling_model(&self, y: f64) -> (f64, f64, f64, f64) {
+        let rcw = self.sec.r_wheel.linear(y);
+        let (r0, slope) = self.rail_rolling(0.0, y);
+        let y0 = y * self.cos;
+        let rcr = radius_at(&self.sec.r_roller, self.sec.rail, y0);
+        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second(y0) * self.sin * self.sin;
+        if rcr.is_finite() {
+            curv += 0.5 * self.cos * self.cos / rcr;
+        }
+        (rcw, r0, slope, curv.max(0.25 / rcw))
+    }
+
+    /// `min over x of [z_w(x) + z_r(x, y) - z_r(0, y)]` (<= 0): how far the strip at y dips
+    /// below its lateral section f(y) of (3.7).
+    ///
+    /// At zero yaw the strip's lowest point lies on the lateral section (x = 0), as for the two
+    /// bodies of revolution with axes in one plane that (3.3) assumes. With yaw the rail (roller)
+    /// rolling section (3.5)/(3.9) crosses the strip obliquely: it climbs the rail profile's
+    /// slope at the rate `z_r'(y0) sin psi` (and, on the roller, its circle is seen off its top),
+    /// so the strip's lowest point moves off x = 0 to about `x = -slope / (2 curv)` and lies
+    /// `slope^2 / (4 curv)` below f(y). The contact zone of the KP method is the interpenetration
+    /// region (section 3.4.2, Figure 3.3: the projection on Oxy of the closed line on which the
+    /// penetrated surfaces intersect), and (3.10) gives its boundary on each strip: the strip is
+    /// in the region exactly where (3.10) has its two solutions, i.e. where
+    /// `f(y) + strip_floor(y) < delta0`, not only where `f(y) < delta0`. Quadratic model, then
+    /// Newton steps on the full sections for the stationary point.
+    pub(crate) fn strip_floor(&self, y: f64) -> f64 {
+        let (rcw, r0, slope, curv) = self.rolling_model(y);
+        let xmax = 0.5 * rcw;
+        let phi = |x: f64| {
+            let xs = x.clamp(-xmax, xmax);
+            let w = (rcw * rcw - xs * xs).sqrt();
+            let (r, dr) = self.rail_rolling(xs, y);
+            (rcw - w + r - r0, xs / w + dr)
+        };
+        let mut x = (-slope / (2.0 * curv)).clamp(-xmax, xmax);
+        for _ in 0..4 {
+            let (_, d) = phi(x);
+            let step = d / (2.0 * curv);
+            if !step.is_finite() {
+                break;
+            }
+            x = (x - step).clamp(-xmax, xmax);
+            if step.abs() < 1e-12 {
+                break;
+            }
+        }
+        // beyond a profile's end (the geometry's far sentinel) there is no surface to dip to
+        let defined = |c: &Curve, t: f64| {
+            let k = c.index(t);
+            t >= c.y[0]
+                && t <= c.y[SECTION_SAMPLES - 1]
+                && c.v[k.saturating_sub(1)..(k + 3).min(SECTION_SAMPLES)]
+                    .iter()
+                    .all(|&v| v < PROFILE_END)
+        };
+        if !(defined(&self.z_rail, x * self.sin + y * self.cos) && defined(&self.sec.f, y)) {
+            return 0.0;
+        }
+        phi(x).0.min(0.0)
     }
 
     /// Rail/roller part of the rolling section of the strip at y, at x: `z_r(y0) + h(x0)`,
@@ -99,20 +183,19 @@ impl Yawed {
     /// Trailing and leading edges of the strip at y for interpenetration g: the two solutions of
     /// (3.10), `z_w(x) + [z_r(x, y) - z_r(0, y)] = g`, with the wheel's rolling circle (3.4);
     /// quadratic model first, then Newton on the full sections.
+    ///
+    /// g may be negative on a yawed strip that dips below its lateral section
+    /// ([`Yawed::strip_floor`]): both solutions then lie on the same side of x = 0.
     fn strip_ends(&self, y: f64, g: f64) -> (f64, f64) {
-        if g <= 0.0 {
+        if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
-        let rcw = self.sec.r_wheel.linear(y);
-        let (r0, slope) = self.rail_rolling(0.0, y);
-        let y0 = y * self.cos;
-        let rcr = radius_at(&self.sec.r_roller, self.sec.rail, y0);
-        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second(y0) * self.sin * self.sin;
-        if rcr.is_finite() {
-            curv += 0.5 * self.cos * self.cos / rcr;
+        let (rcw, r0, slope, curv) = self.rolling_model(y);
+        let disc2 = slope * slope + 4.0 * curv * g;
+        if disc2 <= 0.0 {
+            return (0.0, 0.0);
         }
-        let curv = curv.max(0.25 / rcw);
-        let disc = (slope * slope + 4.0 * curv * g).sqrt();
+        let disc = disc2.sqrt();
         let mut ends = [
             (-slope - disc) / (2.0 * curv),
             (-slope + disc) / (2.0 * curv),
@@ -135,7 +218,13 @@ impl Yawed {
                 }
             }
         }
-        (ends[0].min(0.0), ends[1].max(0.0))
+        if g > 0.0 {
+            (ends[0].min(0.0), ends[1].max(0.0))
+        } else if ends[1] > ends[0] {
+            (ends[0], ends[1])
+        } else {
+            (0.0, 0.0)
+        }
     }
 }
 
@@ -154,6 +243,15 @@ impl GMode {
         match *self {
             GMode::Shift { delta0 } => (delta0 - f).max(0.0),
             GMode::Scaled { delta, scale } => (scale * (delta - f)).max(0.0),
+        }
+    }
+    /// The right side of (3.10) without the clamp at 0 (negative where a yawed strip reaches
+    /// the interpenetration region only off its lateral section, [`Yawed::strip_floor`]).
+    #[inline]
+    fn g_signed(&self, f: f64) -> f64 {
+        match *self {
+            GMode::Shift { delta0 } => delta0 - f,
+            GMode::Scaled { delta, scale } => scale * (delta - f),
         }
     }
     /// d g / d f.
@@ -307,15 +405,17 @@ fn ekp_strips(
     let mut h = [0.0; STRIPS];
     let mut xc = [0.0; STRIPS];
     for i in 0..n {
-        g[i] = mode.g(f.value(set.y[i]));
-        let (xt, xl) = y.strip_ends(set.y[i], g[i]);
+        let fi = f.value(set.y[i]);
+        g[i] = mode.g(fi);
+        let (xt, xl) = y.strip_ends(set.y[i], mode.g_signed(fi));
         set.x_trail[i] = xt;
         set.x_lead[i] = xl;
         h[i] = 0.5 * (xl - xt);
         xc[i] = 0.5 * (xl + xt);
     }
-    let g_ref = mode.g(iv.f_ref);
-    let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, g_ref);
+    let f_ref = f.value(iv.y_ref);
+    let g_ref = mode.g(f_ref);
+    let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, mode.g_signed(f_ref));
     let h_ref = 0.5 * (xl_ref - xt_ref);
     set.x_ref = 0.5 * (xl_ref + xt_ref);
     set.y_ref = iv.y_ref;
@@ -462,7 +562,8 @@ fn force_at(
     match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
-            *count = intervals(&yawed.sec.f, delta0, ivs)?;
+            // the lateral extent of the interpenetration region, (3.2) with (3.10)
+            *count = intervals(&yawed.f_width, delta0, ivs)?;
             for c in 0..*count {
                 ekp_strips(
                     yawed,
@@ -526,6 +627,65 @@ mod tests {
     /// compressed second derivative, at a slope of alpha (u' / alpha = 1) it is weighed down by
     /// 2^(3/2), so C_n of (3.18) depends on alpha, as the thesis' choice of 0.01 implies; the
     /// sign makes a cap positive and a valley negative.
+    /// Sections with a wheel of rolling radius R_w, lateral sections `y^2 / (2 r_w)` and
+    /// `y^2 / (2 r_r)` (rail, or a roller of radius s0), at yaw psi.
+    fn sections(r_w_lat: f64, r_r_lat: f64, surface: Surface, psi: f64) -> LocalSections {
+        let mut s = LocalSections {
+            y0: [0.0; SECTION_SAMPLES],
+            z_wheel: [0.0; SECTION_SAMPLES],
+            z_rail: [0.0; SECTION_SAMPLES],
+            r_wheel: [0.46; SECTION_SAMPLES],
+            r_roller: [surface.nominal_radius(); SECTION_SAMPLES],
+            psi,
+            contact_angle: 0.0,
+            surface,
+        };
+        for k in 0..SECTION_SAMPLES {
+            let y = (k as f64 - 80.0) * 0.5e-3;
+            s.y0[k] = y;
+            s.z_wheel[k] = y * y / (2.0 * r_w_lat);
+            s.z_rail[k] = y * y / (2.0 * r_r_lat);
+        }
+        s
+    }
+
+    /// The dip of a yawed strip below its lateral section, against the parabola by hand: on the
+    /// rail, the strip at y sees `z_r(x sin psi + y cos psi) - z_r(y cos psi)
+    /// = x y sin psi cos psi / r_r + x^2 sin^2 psi / (2 r_r)` and the wheel circle
+    /// `~ x^2 / (2 R_w)`, so its lowest point lies `s^2 / (4 c)` below f(y) with
+    /// `s = y sin psi cos psi / r_r`, `c = 1 / (2 R_w) + sin^2 psi / (2 r_r)` (to O(x^4 / R_w^3)).
+    /// None at zero yaw and none at O; the lateral extent used for the width is f plus the dip.
+    #[test]
+    fn yawed_strip_dips_below_its_lateral_section_as_the_parabola_says() {
+        let (r_r, psi) = (0.08, 0.05);
+        let flat = Yawed::new(&sections(1.0e9, r_r, Surface::Rail, 0.0));
+        let yawed = Yawed::new(&sections(1.0e9, r_r, Surface::Rail, psi));
+        let (sn, cs) = psi.sin_cos();
+        let c = 0.5 / 0.46 + 0.5 * sn * sn / r_r;
+        for y in [-20e-3, -7e-3, 3e-3, 12e-3, 25e-3] {
+            assert_eq!(flat.strip_floor(y), 0.0);
+            let s = y * sn * cs / r_r;
+            let expected = -s * s / (4.0 * c);
+            let got = yawed.strip_floor(y);
+            assert!(
+                (got / expected - 1.0).abs() < 1e-3,
+                "y {y}: {got:e} against {expected:e}"
+            );
+            let f_width = yawed.f_width.value(y);
+            assert!((f_width - (yawed.sec.f.value(y) + got)).abs() < 1e-3 * got.abs());
+        }
+        assert!(yawed.strip_floor(0.0).abs() < 1e-15);
+        // a strip that lies above delta0 on its lateral section but dips into the
+        // interpenetration region has the two solutions of (3.10), on one side of x = 0
+        let y = 20e-3;
+        let g = -0.5 * yawed.strip_floor(y);
+        let (xt, xl) = yawed.strip_ends(y, -g);
+        assert!(xt < xl && xl < 0.0, "{xt} {xl}");
+        let s = y * sn * cs / r_r;
+        let x_low = -s / (2.0 * c);
+        assert!((0.5 * (xt + xl) / x_low - 1.0).abs() < 1e-2);
+    }
+
     #[test]
     fn compressed_curvature_weighs_the_slope_through_alpha() {
         let d2 = -2.0; // a cap of u
