@@ -529,12 +529,14 @@ fn exact_solver_converges_on_an_s1002_case() {
 
 /// The rail half of the set at 64 x 64 elements (the grid that the convergence test bounds
 /// within 2 %): KP and EKP, which follow the varying curvature of S1002/UIC60 through the
-/// interpenetration, give the area far better than Hertz at O; the EKP's pressure correction
-/// (3.12)-(3.13) gives p_max better than the KP's one-parameter pressure (3.11) (R^2 0.576 against
-/// 0.377 at 64, 0.567 against 0.370 at 128 on the rail; on the 1.0 m roller, not run here, the
-/// margin is smaller: 0.266 against 0.170 at 128). EKP against KP on area is not asserted: their
-/// R^2 differ by less than the grid changes them (0.921 / 0.919 at 128, 0.915 / 0.921 at 64 on
-/// the rail).
+/// interpenetration, give the area far better than Hertz at O (area R^2 above 0.9, Hertz below
+/// 0.5); the EKP's pressure correction (3.12)-(3.13) gives p_max better than the KP's
+/// one-parameter pressure (3.11). Measured (rail): at 64 x 64 area KP 0.921, EKP 0.920,
+/// Hertz 0.462; p_max EKP 0.549 against KP 0.377; at 128 x 128 area 0.919 / 0.926 / 0.475,
+/// p_max 0.539 against 0.371 (on the 1.0 m roller, not run here: p_max 0.487 against 0.170).
+/// Bounds: area R^2 > 0.9 for both and 0.4 above Hertz, EKP's p_max R^2 0.12 above the KP's,
+/// each about 0.02-0.05 inside what both grids give. EKP against KP on area is not asserted:
+/// their R^2 differ by less than the grid changes them.
 #[test]
 fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_than_kp() {
     let opts = ExactOptions {
@@ -544,21 +546,34 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
     };
     let rows = run_cases(&table_3_2_set(Surface::Rail), &opts);
     let [hz, kp, ekp] = report(&rows);
-    assert!(kp[0] > hz[0] + 0.2, "area: KP {kp:?} Hertz {hz:?}");
-    assert!(ekp[0] > hz[0] + 0.2, "area: EKP {ekp:?} Hertz {hz:?}");
-    assert!(ekp[1] > kp[1] + 0.1, "p_max: EKP {ekp:?} KP {kp:?}");
+    assert!(kp[0] > 0.9 && ekp[0] > 0.9, "area: KP {kp:?} EKP {ekp:?}");
+    assert!(kp[0] > hz[0] + 0.4, "area: KP {kp:?} Hertz {hz:?}");
+    assert!(ekp[0] > hz[0] + 0.4, "area: EKP {ekp:?} Hertz {hz:?}");
+    assert!(ekp[1] > kp[1] + 0.12, "p_max: EKP {ekp:?} KP {kp:?}");
 }
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
-/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.921 / p_max 0.567 on
-/// the rail and 0.922 / 0.266 on the 1.0 m roller (KP 0.919 / 0.370 and 0.906 / 0.170; the
-/// thesis reports 0.96 / 0.91 against CONTACT). Before the compressed curvature of (3.14)/(3.17)
-/// was taken on the compressed graph and q of (3.22)-(3.24) was kept between m and the
-/// reference, the EKP gave 0.916 / 0.365 and 0.915 / 0.042. The p_max misses come from the
-/// pressure correction on the joined two-crest patches at dy 0 (up to +80 % on the rail, +140 %
-/// on the roller at 50 mrad, where the smallest penetration carrying N has the correction on),
-/// the separate flange-root patches at dy 5 mm (+68 %), and the conformal cases at dy 1-2 mm
-/// (area down to -26 %, as the KP's).
+/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.926 / p_max 0.539 on
+/// the rail and 0.923 / 0.487 on the 1.0 m roller (KP 0.919 / 0.371 and 0.906 / 0.170; the
+/// thesis reports 0.96 / 0.91 against CONTACT). Before a yawed strip's dip below its lateral
+/// section was counted in the width (`Yawed::strip_floor`) the EKP gave 0.921 / 0.567 and
+/// 0.922 / 0.266; before the compressed curvature of (3.14)/(3.17) was taken on the compressed
+/// graph and q of (3.22)-(3.24) was kept between m and the reference, 0.916 / 0.365 and
+/// 0.915 / 0.042.
+///
+/// Where the residuals are (shares of the total sum of squares, rail): area 0.074 in all, of
+/// which the conformal single patches at dy 1-2 mm carry 0.055 (EKP -12 to -26 %: the exact
+/// contact runs out over the flat shoulder of the separation to f of about 0.7 delta, the
+/// KP family's width stops at f = epsilon delta), the convex ones -3 to -7 % each (epsilon
+/// 0.5 against 0.55). p_max 0.46 in all: one case, 80 kN dy 5 mm 25 mrad (+68 %, the narrow
+/// flange-root patch of 1.3 mm: the exact one is 8.8 mm long, the strips of (3.10) 5.8 mm, and
+/// the KP's is as high), carries 0.16, the other dy 5 mm cases 0.07; the joined two-crest
+/// patches at dy 0-1 mm 0.21 (+50 to +65 %): at 80 kN dy 0 the exact second crest is 889 MPa
+/// on strips 9.1-9.4 mm long, 1.9 times the pressure and 1.1 times the length of the
+/// uncorrected EKP strips there (1.5 and 1.1 times the exact strips next to it), while
+/// (3.12)-(3.13) with
+/// k_p of (3.23) scale both length and pressure of those strips by (k1 - 1 + k_p) / k1 = 1.75
+/// (so the pressure by 3.1, the right side of (3.22)), giving 1403 MPa on strips 14.5 mm long.
 #[test]
 #[ignore = "issue 3 point 8 target not met (see doc comment); minutes"]
 fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
