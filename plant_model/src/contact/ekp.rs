@@ -103,9 +103,9 @@ impl Yawed {
     }
 
     /// Quadratic model of the left side of (3.10) on the strip at y,
-    /// `z_w(x) + z_r(x, y) - z_r(0, y) ~ slope x + curv x^2`: the wheel's rolling circle (3.4),
-    /// the yawed rail profile's curvature and the roller's circle; the value, slope and
-    /// half the second derivative at x = 0, with the rolling radius R_cw.
+    /// `z_w(x) + z_r(x, y) - z_r(0, y) ~ slope x + curv x^2` (the one [`Yawed::strip_ends`]
+    /// starts from): the wheel's rolling circle (3.4), the yawed rail profile's curvature and the
+    /// roller's circle. Returns R_cw, `z_r(0, y)`, the slope and curv at x = 0.
     #[inline]
     fn rolling_model(&self, y: f64) -> (f64, f64, f64, f64) {
         let rcw = self.sec.r_wheel.linear(y);
@@ -190,7 +190,15 @@ impl Yawed {
         if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
-        let (rcw, r0, slope, curv) = self.rolling_model(y);
+        let rcw = self.sec.r_wheel.linear(y);
+        let (r0, slope) = self.rail_rolling(0.0, y);
+        let y0 = y * self.cos;
+        let rcr = radius_at(&self.sec.r_roller, self.sec.rail, y0);
+        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second(y0) * self.sin * self.sin;
+        if rcr.is_finite() {
+            curv += 0.5 * self.cos * self.cos / rcr;
+        }
+        let curv = curv.max(0.25 / rcw);
         let disc2 = slope * slope + 4.0 * curv * g;
         if disc2 <= 0.0 {
             return (0.0, 0.0);
@@ -623,10 +631,6 @@ pub fn solve_with_strips(
 mod tests {
     use super::*;
 
-    /// The compressed curvature (3.14)/(3.17): at the top of a height (u' = 0) it is the
-    /// compressed second derivative, at a slope of alpha (u' / alpha = 1) it is weighed down by
-    /// 2^(3/2), so C_n of (3.18) depends on alpha, as the thesis' choice of 0.01 implies; the
-    /// sign makes a cap positive and a valley negative.
     /// Sections with a wheel of rolling radius R_w, lateral sections `y^2 / (2 r_w)` and
     /// `y^2 / (2 r_r)` (rail, or a roller of radius s0), at yaw psi.
     fn sections(r_w_lat: f64, r_r_lat: f64, surface: Surface, psi: f64) -> LocalSections {
@@ -654,27 +658,35 @@ mod tests {
     /// = x y sin psi cos psi / r_r + x^2 sin^2 psi / (2 r_r)` and the wheel circle
     /// `~ x^2 / (2 R_w)`, so its lowest point lies `s^2 / (4 c)` below f(y) with
     /// `s = y sin psi cos psi / r_r`, `c = 1 / (2 R_w) + sin^2 psi / (2 r_r)` (to O(x^4 / R_w^3)).
+    /// On a roller of radius s0 the strip sees the roller's circle off its top, at
+    /// `x0 = x cos psi - y sin psi` ((3.6), (3.9)): slope `-y sin psi cos psi / s0` and
+    /// curvature `cos^2 psi / s0` more (to O(y^2 sin^2 psi / s0^2)).
     /// None at zero yaw and none at O; the lateral extent used for the width is f plus the dip.
     #[test]
     fn yawed_strip_dips_below_its_lateral_section_as_the_parabola_says() {
-        let (r_r, psi) = (0.08, 0.05);
-        let flat = Yawed::new(&sections(1.0e9, r_r, Surface::Rail, 0.0));
-        let yawed = Yawed::new(&sections(1.0e9, r_r, Surface::Rail, psi));
+        let (r_r, psi) = (0.08, 0.05_f64);
         let (sn, cs) = psi.sin_cos();
-        let c = 0.5 / 0.46 + 0.5 * sn * sn / r_r;
-        for y in [-20e-3, -7e-3, 3e-3, 12e-3, 25e-3] {
-            assert_eq!(flat.strip_floor(y), 0.0);
-            let s = y * sn * cs / r_r;
-            let expected = -s * s / (4.0 * c);
-            let got = yawed.strip_floor(y);
-            assert!(
-                (got / expected - 1.0).abs() < 1e-3,
-                "y {y}: {got:e} against {expected:e}"
-            );
-            let f_width = yawed.f_width.value(y);
-            assert!((f_width - (yawed.sec.f.value(y) + got)).abs() < 1e-3 * got.abs());
+        for surface in [Surface::Rail, Surface::Roller { radius: 0.5 }] {
+            let inv_s0 = 1.0 / surface.nominal_radius();
+            let flat = Yawed::new(&sections(1.0e9, r_r, surface, 0.0));
+            let yawed = Yawed::new(&sections(1.0e9, r_r, surface, psi));
+            let c = 0.5 / 0.46 + 0.5 * sn * sn / r_r + 0.5 * cs * cs * inv_s0;
+            for y in [-20e-3, -7e-3, 3e-3, 12e-3, 25e-3] {
+                assert_eq!(flat.strip_floor(y), 0.0);
+                let s = y * sn * cs * (1.0 / r_r - inv_s0);
+                let expected = -s * s / (4.0 * c);
+                let got = yawed.strip_floor(y);
+                assert!(
+                    (got / expected - 1.0).abs() < 1e-3,
+                    "{surface:?} y {y}: {got:e} against {expected:e}"
+                );
+                let f_width = yawed.f_width.value(y);
+                assert!((f_width - (yawed.sec.f.value(y) + got)).abs() < 1e-3 * got.abs());
+            }
+            assert!(yawed.strip_floor(0.0).abs() < 1e-15);
         }
-        assert!(yawed.strip_floor(0.0).abs() < 1e-15);
+        let yawed = Yawed::new(&sections(1.0e9, r_r, Surface::Rail, psi));
+        let c = 0.5 / 0.46 + 0.5 * sn * sn / r_r;
         // a strip that lies above delta0 on its lateral section but dips into the
         // interpenetration region has the two solutions of (3.10), on one side of x = 0
         let y = 20e-3;
@@ -686,6 +698,10 @@ mod tests {
         assert!((0.5 * (xt + xl) / x_low - 1.0).abs() < 1e-2);
     }
 
+    /// The compressed curvature (3.14)/(3.17): at the top of a height (u' = 0) it is the
+    /// compressed second derivative, at a slope of alpha (u' / alpha = 1) it is weighed down by
+    /// 2^(3/2), so C_n of (3.18) depends on alpha, as the thesis' choice of 0.01 implies; the
+    /// sign makes a cap positive and a valley negative.
     #[test]
     fn compressed_curvature_weighs_the_slope_through_alpha() {
         let d2 = -2.0; // a cap of u
