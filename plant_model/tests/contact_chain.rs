@@ -215,6 +215,15 @@ fn table_3_3_dy_3_mm() {
 /// 0.089 mm below the roller's crown, while the thesis' centred contact (its printed spin
 /// 0.075 1/m = delta / r0) is at delta = 0.0345 rad, about 0.18 mm below the crown of the
 /// 300 mm head radius. The rail and 1.0 m values pass; this one stays a stated gap.
+///
+/// Evaluated, not adopted: s0 at the load-weighted centre of the centred wheelset's conformal
+/// pair of points. The exact half-space pressure on the merged dy = 0 window (40 / 80 / 120 kN,
+/// 1.0 and 0.5 m rollers) has its centroid 3.0-3.1 mm from the primary point towards the second
+/// one (10.9 mm away, delta 0.063 rad), where delta is about 0.035 rad, the thesis' 0.0345; on
+/// the head's circle through both points (about 0.28 m) that point lies about 0.09 mm deeper,
+/// so s0 would be 0.09 mm smaller and xi_x here about -0.0028 (+4 %). The thesis defines s0 only
+/// as the roller's nominal radius ((3.31), the roller turning at V / s0, a constant of the rig);
+/// a load-weighted definition would make it depend on the normal solution and the load.
 #[test]
 #[ignore = "known gap of 0.8 % beyond the 10 % band: the centred contact point differs from the thesis'"]
 fn table_3_3_roller_0_5_m_longitudinal_creepage_known_gap() {
