@@ -60,6 +60,10 @@ pub struct Summary {
     pub duration_s: f64,
     pub rate_hz: f64,
     pub overruns: u64,
+    /// When `loop.overrun_alarm_after` overruns in a row were only a warning (the in-process
+    /// plant: it moves on the tick's clock), s of the run; a stop says so in `stop_cause`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overruns_in_a_row_at_s: Option<f64>,
     pub wake_latency_us: rt::WakeLatencyUs,
     pub compute_us: rt::ComputeUs,
     pub log_file: PathBuf,
@@ -154,6 +158,13 @@ impl Summary {
             self.compute_us.max,
             self.overruns
         );
+        if let Some(t) = self.overruns_in_a_row_at_s {
+            let _ = writeln!(
+                s,
+                "  overruns in a row from {t:.3} s: a warning, not a stop ({} moves on the tick's clock)",
+                self.backend
+            );
+        }
         let missing = self.rt_privileges.missing();
         if !missing.is_empty() {
             let _ = writeln!(s, "  real-time privileges missing: {}", missing.join("; "));
@@ -395,8 +406,8 @@ struct Tally {
     stop_cause: Option<StopCause>,
     /// The backend has reported a fault (counted once as an alarm).
     backend_faulted: bool,
-    /// The overrun alarm has been reported as a warning (a backend on the tick's clock).
-    overrun_warned: bool,
+    /// When the overrun alarm was reported as a warning (a backend on the tick's clock), s.
+    overrun_warned_at: Option<f64>,
     /// Ticks to log after the run reached a final state (so the end is in the log).
     tail: u32,
     /// The next scripted command to give.
@@ -414,7 +425,7 @@ impl Tally {
             alarms: 0,
             stop_cause: None,
             backend_faulted: false,
-            overrun_warned: false,
+            overrun_warned_at: None,
             tail: 10,
             next_scripted: 0,
         }
@@ -470,8 +481,8 @@ impl<B: Backend, S: RecordSink> Tick for RunTick<'_, B, S> {
         }
         // What the backend noticed first: it comes before the controller's reaction.
         log_backend_events(self.backend, self.sink, info.t, info.k);
-        if info.overrun_alarm && !overrun_stops && !tally.overrun_warned {
-            tally.overrun_warned = true;
+        if info.overrun_alarm && !overrun_stops && tally.overrun_warned_at.is_none() {
+            tally.overrun_warned_at = Some(info.t);
             tally.warnings += 1;
             self.sink.event(overrun_warning(info.t, info.k));
         }
@@ -740,6 +751,7 @@ pub fn run<B: Backend + Send>(
         warnings,
         alarms,
         stop_cause,
+        overrun_warned_at,
         ..
     } = tally;
     // The test's end at the backend (the drives stopped), logged at the tick after the last.
@@ -776,6 +788,7 @@ pub fn run<B: Backend + Send>(
         duration_s: report.ticks as f64 * dt,
         rate_hz: 1.0 / dt,
         overruns: report.overruns,
+        overruns_in_a_row_at_s: overrun_warned_at,
         wake_latency_us: report.wake_latency_us,
         compute_us: report.compute_us,
         log_file: log.path.clone(),

@@ -228,6 +228,12 @@ fn overruns_in_a_row_stop_a_rig_and_warn_on_the_plant() {
     assert_eq!(plant_run.alarms, 0, "{}", plant_run.to_text());
     assert_eq!(plant_run.warnings, 1, "{}", plant_run.to_text());
     assert_eq!(plant_run.ticks, 500, "{}", plant_run.to_text());
+    assert!(plant_run.overruns_in_a_row_at_s.is_some(), "{plant_run:?}");
+    assert!(
+        plant_run.to_text().contains("overruns in a row from"),
+        "{}",
+        plant_run.to_text()
+    );
     let warned: Vec<_> = events
         .iter()
         .filter(|e| e.kind == EventKind::Warning && e.text.as_str().starts_with("overruns"))
