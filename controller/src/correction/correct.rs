@@ -1,7 +1,6 @@
 //! The correction methods of thesis section 6.3 on an [`Engine`]: none (the physical-based
 //! references of 5.4.1 as they are), partial correction (6.3)-(6.4) of the vertical, lateral and
-//! yaw references, and optimal correction (6.5) of all five factors by the Nelder-Mead method
-//! (the thesis uses MATLAB's `fminsearch`, the same method; here `argmin`'s).
+//! yaw references, and optimal correction (6.5) of all five factors (Levenberg-Marquardt).
 //!
 //! # Partial correction (6.3)-(6.4)
 //!
@@ -33,22 +32,31 @@
 //!
 //! # Optimal correction (6.5)
 //!
-//! Nelder-Mead on J(F_1..F_5) from the thesis' start [1, 1, 1, 1, 0] (no correction, the rollers
-//! turning together), with an initial simplex of one step per factor ([`SIMPLEX_STEPS`]); on a
-//! rig without a differential gear over the first four. The first simplex's virtual tests run in
-//! parallel. It ends when J <= [`CorrectionOptions::j_target_pct`] or after
-//! [`CorrectionOptions::max_plant_runs`] virtual tests.
+//! J(F_1..F_5) minimised from the thesis' start [1, 1, 1, 1, 0] (no correction, the rollers
+//! turning together); on a rig without a differential gear over the first four. J is the norm of
+//! the six deviations, so its minimum is the least-squares solution of Delta E_k(F) = 0, found by
+//! Levenberg-Marquardt (the thesis uses MATLAB's `fminsearch`, Nelder-Mead; it needed about 100
+//! virtual tests per case here, where the deviations' near-linear dependence on the factors lets
+//! this one converge in tens):
+//! * the Jacobian d(Delta E_k)/dF_i by forward differences of [`JACOBIAN_STEPS`], its n virtual
+//!   tests in parallel;
+//! * the step `(J^T J + lambda diag(J^T J)) dx = -J^T Delta E`, each factor's change within
+//!   [`MAX_STEPS`];
+//! * an accepted step (J lower) updates the Jacobian by Broyden's rank-one formula and lowers
+//!   lambda; a rejected one (J not lower, or a run the supervisor stops) raises it, and after two
+//!   in a row the Jacobian is measured again at the best point.
+//!
+//! It ends when J <= [`CorrectionOptions::j_target_pct`], after
+//! [`CorrectionOptions::max_plant_runs`] virtual tests, or when lambda has grown so large that no
+//! step is left; the best evaluation stands.
 
 use super::engine::{Engine, EngineError, Evaluation, NO_CORRECTION};
 use super::references::References;
 use super::targets::Component;
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use rig_config::test_file::CorrectionFactors;
 use serde::Serialize;
-use std::collections::HashMap;
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// The correction methods.
@@ -59,7 +67,7 @@ pub enum Method {
     None,
     /// (6.3)-(6.4): vertical, lateral and yaw, until vertical and lateral are within epsilon.
     Partial,
-    /// (6.5): J minimised over the five factors (Nelder-Mead).
+    /// (6.5): J minimised over the five factors (Levenberg-Marquardt on the deviations).
     Optimal,
 }
 
@@ -82,10 +90,15 @@ const MAX_BACKTRACKS: usize = 4;
 /// Secant estimates of c_i outside this range (%) are not used.
 pub const C_RANGE: (f64, f64) = (5.0, 1000.0);
 
-/// First simplex of the optimal correction: the step of each factor from the start (vertical
-/// left, right, lateral, yaw, differential). The differential's 1 reaches the physical-based
-/// speed difference (the rails' kinematics in the curve, 5.4.1).
-pub const SIMPLEX_STEPS: [f64; 5] = [0.02, 0.02, 0.2, 0.1, 1.0];
+/// Steps of the optimal correction's finite differences (vertical left, right, lateral, yaw,
+/// differential): a few per cent of each reference, well above the deviations' numerical noise
+/// (the runs are deterministic) and small enough for their near-linear range; the
+/// differential's 0.2 is a fifth of the physical-based speed difference (5.4.1).
+pub const JACOBIAN_STEPS: [f64; 5] = [0.02, 0.02, 0.05, 0.05, 0.2];
+
+/// Largest change of each factor in one step of the optimal correction (the whole step is
+/// shortened in proportion): the model is linear only near the point it was measured at.
+pub const MAX_STEPS: [f64; 5] = [0.2, 0.2, 0.5, 0.5, 1.0];
 
 /// How a correction runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,7 +131,7 @@ impl Default for CorrectionOptions {
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub method: Method,
-    /// Iterations of Figure 6.2 (partial) or of the Nelder-Mead method (optimal); 0 for none.
+    /// Iterations of Figure 6.2 (partial) or steps of the optimal method tried; 0 for none.
     pub iterations: usize,
     /// Batch runs on the plant, the shared preparation counted once.
     pub plant_runs: u64,
@@ -301,82 +314,6 @@ fn partial(
     Ok((opts.max_iterations, ev, ok))
 }
 
-/// J (6.5) as argmin's cost: each parameter vector one virtual test, remembered (the first
-/// simplex is evaluated in parallel beforehand), the best evaluation kept.
-struct Merit<'a> {
-    engine: &'a Engine,
-    n: usize,
-    known: Mutex<HashMap<Vec<u64>, f64>>,
-    best: Mutex<Option<Evaluation>>,
-    opts: &'a CorrectionOptions,
-}
-
-impl Merit<'_> {
-    fn factors(&self, x: &[f64]) -> CorrectionFactors {
-        let mut f = NO_CORRECTION;
-        for (i, v) in x.iter().enumerate().take(self.n) {
-            set(&mut f, i, *v);
-        }
-        f
-    }
-
-    fn key(x: &[f64]) -> Vec<u64> {
-        x.iter().map(|v| v.to_bits()).collect()
-    }
-
-    fn keep(&self, ev: Evaluation) -> f64 {
-        let j = ev.j_pct;
-        let mut best = self.best.lock().unwrap_or_else(|e| e.into_inner());
-        if best.as_ref().is_none_or(|b| j < b.j_pct) {
-            *best = Some(ev);
-        }
-        j
-    }
-
-    fn run(&self, x: &[f64]) -> Result<f64, EngineError> {
-        if self.engine.plant_runs() >= self.opts.max_plant_runs as u64 {
-            return Err(EngineError::OutOfRuns(self.opts.max_plant_runs));
-        }
-        let j = match self.engine.evaluate(&self.factors(x)) {
-            Ok(ev) => {
-                progress(self.opts, self.engine, "optimal", &ev);
-                self.keep(ev)
-            }
-            // References the supervisor stops (a limit, an interlock) are no candidate.
-            Err(EngineError::EndedEarly { t, cause }) => {
-                if let Some(label) = &self.opts.progress {
-                    eprintln!("{label}: run stopped at {t:.2} s ({cause}): not a candidate");
-                }
-                f64::INFINITY
-            }
-            Err(e) => return Err(e),
-        };
-        self.known
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(Self::key(x), j);
-        Ok(j)
-    }
-}
-
-impl CostFunction for Merit<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-
-    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        let known = self
-            .known
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .get(&Self::key(x))
-            .copied();
-        match known {
-            Some(j) => Ok(j),
-            None => self.run(x).map_err(argmin::core::Error::new),
-        }
-    }
-}
-
 /// Optimal correction (6.5) (module doc).
 fn optimal(
     engine: &Engine,
@@ -390,8 +327,8 @@ fn optimal(
     Ok((k, ev, ok))
 }
 
-/// Nelder-Mead on J from `start` over the first `n` factors (module doc). Returns the
-/// iterations and the best evaluation.
+/// Levenberg-Marquardt on the six deviations from `start` over the first `n` factors (module
+/// doc). Returns the iterations and the best evaluation.
 fn optimise(
     engine: &Engine,
     start: Evaluation,
@@ -399,70 +336,147 @@ fn optimise(
     opts: &CorrectionOptions,
 ) -> Result<(usize, Evaluation), EngineError> {
     let target = opts.j_target_pct;
-    if start.j_pct <= target {
-        return Ok((0, start));
-    }
-    let x0: Vec<f64> = (0..n).map(|i| get(&start.factors, i)).collect();
-    let mut simplex = vec![x0.clone()];
-    for (i, step) in SIMPLEX_STEPS.iter().enumerate().take(n) {
-        let mut x = x0.clone();
-        x[i] += step;
-        simplex.push(x);
-    }
-    let merit = Merit {
-        engine,
-        n,
-        known: Mutex::new(HashMap::new()),
-        best: Mutex::new(None),
-        opts,
+    let budget = opts.max_plant_runs as u64;
+    let mut best = start;
+    let mut jac = match jacobian(engine, &best, n, opts)? {
+        Some(j) => j,
+        None => return Ok((0, best)),
     };
-    merit
-        .known
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .insert(Merit::key(&x0), start.j_pct);
-    merit.keep(start);
-    // The first simplex in parallel (argmin's init would run it one by one).
-    simplex[1..]
-        .par_iter()
-        .map(|x| merit.run(x).map(|_| ()))
-        .collect::<Result<Vec<()>, EngineError>>()?;
-    let best_now = |m: &Merit| {
-        m.best
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .clone()
-            .expect("the start is kept")
-    };
-    if best_now(&merit).j_pct <= target {
-        return Ok((0, best_now(&merit)));
-    }
-    let solver = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-6)
-        .map_err(|e| EngineError::Optimiser(e.to_string()))?;
-    // Each iteration runs one to n + 2 virtual tests; the budget is counted in runs (Merit).
-    let res = Executor::new(&merit, solver)
-        .configure(|s| s.max_iters(opts.max_plant_runs as u64).target_cost(target))
-        .run();
-    let iterations = match res {
-        Ok(r) => r.state().get_iter() as usize,
-        // The budget of runs is spent: the best so far stands.
-        Err(e) if matches!(e.downcast_ref(), Some(EngineError::OutOfRuns(_))) => 0,
-        Err(e) => {
-            return Err(match e.downcast::<EngineError>() {
-                Ok(x) => x,
-                Err(e) => EngineError::Optimiser(e.to_string()),
-            });
+    let mut lambda = LM_LAMBDA0;
+    let mut fails = 0;
+    let mut iterations = 0;
+    while best.j_pct > target && engine.plant_runs() < budget && lambda < LM_LAMBDA_MAX {
+        iterations += 1;
+        let r = residuals(&best);
+        let Some(dx) = lm_step(&jac, &r, lambda) else {
+            lambda *= LM_LAMBDA_UP;
+            continue;
+        };
+        let x = params(&best.factors, n);
+        let f = with_params(&x.iter().zip(dx.iter()).map(|(a, d)| a + d).collect::<Vec<_>>());
+        let tried = match engine.evaluate(&f) {
+            Ok(ev) => {
+                progress(opts, engine, &format!("optimal iteration {iterations}"), &ev);
+                Some(ev)
+            }
+            // References the supervisor stops (a limit, an interlock) are no candidate.
+            Err(EngineError::EndedEarly { t, cause }) => {
+                if let Some(label) = &opts.progress {
+                    eprintln!("{label}: run stopped at {t:.2} s ({cause}): a shorter step");
+                }
+                None
+            }
+            Err(e) => return Err(e),
+        };
+        match tried {
+            Some(ev) if ev.j_pct < best.j_pct => {
+                // Broyden's rank-one update: the Jacobian now maps dx onto the change seen.
+                let dr = residuals(&ev) - &r;
+                let dx_norm2 = dx.norm_squared();
+                if dx_norm2 > 0.0 {
+                    jac += (dr - &jac * &dx) * dx.transpose() / dx_norm2;
+                }
+                best = ev;
+                lambda = (lambda / LM_LAMBDA_DOWN).max(LM_LAMBDA0);
+                fails = 0;
+            }
+            _ => {
+                lambda *= LM_LAMBDA_UP;
+                fails += 1;
+                // A model that failed twice in a row is measured again at the best point.
+                if fails == 2 && engine.plant_runs() + n as u64 <= budget {
+                    match jacobian(engine, &best, n, opts)? {
+                        Some(j) => jac = j,
+                        None => break,
+                    }
+                    lambda = LM_LAMBDA0;
+                    fails = 0;
+                }
+            }
         }
-    };
-    Ok((iterations, best_now(&merit)))
+    }
+    Ok((iterations, best))
 }
 
-impl CostFunction for &Merit<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
+/// The first LM damping, relative to the diagonal of J^T J (a Gauss-Newton step).
+const LM_LAMBDA0: f64 = 1e-3;
+/// The damping's factors after a rejected and an accepted step, and where the search ends (the
+/// step has shrunk to the gradient's direction times nothing).
+const LM_LAMBDA_UP: f64 = 8.0;
+const LM_LAMBDA_DOWN: f64 = 4.0;
+const LM_LAMBDA_MAX: f64 = 1e6;
 
-    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        (**self).cost(x)
+/// The six deviations Delta E_k (6.1) of an evaluation, %: J (6.5) is their norm.
+fn residuals(ev: &Evaluation) -> DVector<f64> {
+    DVector::from_iterator(6, ev.deviations.iter().map(|d| d.percent))
+}
+
+fn params(f: &CorrectionFactors, n: usize) -> Vec<f64> {
+    (0..n).map(|i| get(f, i)).collect()
+}
+
+fn with_params(x: &[f64]) -> CorrectionFactors {
+    let mut f = NO_CORRECTION;
+    for (i, v) in x.iter().enumerate() {
+        set(&mut f, i, *v);
     }
+    f
+}
+
+/// d(Delta E_k)/dF_i at `at` by forward differences of [`JACOBIAN_STEPS`], the n virtual tests
+/// in parallel (a backward difference where the forward run is stopped by the supervisor).
+/// `None` when the budget of runs cannot pay for it.
+fn jacobian(
+    engine: &Engine,
+    at: &Evaluation,
+    n: usize,
+    opts: &CorrectionOptions,
+) -> Result<Option<DMatrix<f64>>, EngineError> {
+    if engine.plant_runs() + n as u64 > opts.max_plant_runs as u64 {
+        return Ok(None);
+    }
+    let x0 = params(&at.factors, n);
+    let r0 = residuals(at);
+    let columns = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mut last = None;
+            for h in [JACOBIAN_STEPS[i], -JACOBIAN_STEPS[i]] {
+                let mut x = x0.clone();
+                x[i] += h;
+                match engine.evaluate(&with_params(&x)) {
+                    Ok(ev) => {
+                        progress(opts, engine, &format!("optimal, d/dF{}", i + 1), &ev);
+                        return Ok((residuals(&ev) - &r0) / h);
+                    }
+                    Err(EngineError::EndedEarly { t, cause }) => last = Some((t, cause)),
+                    Err(e) => return Err(e),
+                }
+            }
+            let (t, cause) = last.expect("two tries");
+            Err(EngineError::EndedEarly { t, cause })
+        })
+        .collect::<Result<Vec<DVector<f64>>, EngineError>>()?;
+    Ok(Some(DMatrix::from_columns(&columns)))
+}
+
+/// The damped Gauss-Newton step: `(J^T J + lambda diag(J^T J)) dx = -J^T r` (Marquardt's
+/// scaling, so the factors' different units do not matter), each factor's step kept within
+/// [`MAX_STEPS`]; `None` if the system is singular.
+fn lm_step(jac: &DMatrix<f64>, r: &DVector<f64>, lambda: f64) -> Option<DVector<f64>> {
+    let jt = jac.transpose();
+    let mut a = &jt * jac;
+    for i in 0..a.nrows() {
+        let d = a[(i, i)];
+        a[(i, i)] = d + lambda * d.max(f64::MIN_POSITIVE);
+    }
+    let g = -(&jt * r);
+    let mut dx = a.cholesky()?.solve(&g);
+    let scale = dx
+        .iter()
+        .zip(MAX_STEPS)
+        .map(|(d, m)| d.abs() / m)
+        .fold(1.0, f64::max);
+    dx /= scale;
+    dx.iter().all(|d| d.is_finite()).then_some(dx)
 }

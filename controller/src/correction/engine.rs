@@ -37,8 +37,6 @@ pub enum EngineError {
     EmptyWindow,
     #[error("the budget of {0} virtual tests is spent")]
     OutOfRuns(usize),
-    #[error("optimiser: {0}")]
-    Optimiser(String),
 }
 
 /// Ticks run past the last target sample of the averaging window (the response is interpolated
