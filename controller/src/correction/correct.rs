@@ -338,25 +338,40 @@ fn optimise(
     let target = opts.j_target_pct;
     let budget = opts.max_plant_runs as u64;
     let mut best = start;
-    let mut jac = match jacobian(engine, &best, n, opts)? {
-        Some(j) => j,
-        None => return Ok((0, best)),
+    let measured_at = best.factors.clone();
+    let Some(mut jac) = jacobian(engine, &mut best, n, opts)? else {
+        return Ok((0, best));
     };
+    // The Jacobian was measured at the best point (not when a probe became the best).
+    let mut fresh = best.factors == measured_at;
     let mut lambda = LM_LAMBDA0;
     let mut fails = 0;
     let mut iterations = 0;
-    while best.j_pct > target && engine.plant_runs() < budget && lambda < LM_LAMBDA_MAX {
-        iterations += 1;
+    while best.j_pct > target && engine.plant_runs() < budget {
         let r = residuals(&best);
         let Some(dx) = lm_step(&jac, &r, lambda) else {
             lambda *= LM_LAMBDA_UP;
+            if lambda > LM_LAMBDA_MAX {
+                break;
+            }
             continue;
         };
+        iterations += 1;
         let x = params(&best.factors, n);
-        let f = with_params(&x.iter().zip(dx.iter()).map(|(a, d)| a + d).collect::<Vec<_>>());
+        let f = with_params(
+            &x.iter()
+                .zip(dx.iter())
+                .map(|(a, d)| a + d)
+                .collect::<Vec<_>>(),
+        );
         let tried = match engine.evaluate(&f) {
             Ok(ev) => {
-                progress(opts, engine, &format!("optimal iteration {iterations}"), &ev);
+                progress(
+                    opts,
+                    engine,
+                    &format!("optimal iteration {iterations}"),
+                    &ev,
+                );
                 Some(ev)
             }
             // References the supervisor stops (a limit, an interlock) are no candidate.
@@ -377,18 +392,26 @@ fn optimise(
                     jac += (dr - &jac * &dx) * dx.transpose() / dx_norm2;
                 }
                 best = ev;
+                fresh = false;
                 lambda = (lambda / LM_LAMBDA_DOWN).max(LM_LAMBDA0);
                 fails = 0;
             }
             _ => {
                 lambda *= LM_LAMBDA_UP;
                 fails += 1;
-                // A model that failed twice in a row is measured again at the best point.
-                if fails == 2 && engine.plant_runs() + n as u64 <= budget {
-                    match jacobian(engine, &best, n, opts)? {
+                if fresh {
+                    // Even the measured model finds no lower J: the minimum is reached.
+                    if lambda > LM_LAMBDA_MAX {
+                        break;
+                    }
+                } else if fails == 2 {
+                    // An updated model that failed twice in a row is measured again.
+                    let measured_at = best.factors.clone();
+                    match jacobian(engine, &mut best, n, opts)? {
                         Some(j) => jac = j,
                         None => break,
                     }
+                    fresh = best.factors == measured_at;
                     lambda = LM_LAMBDA0;
                     fails = 0;
                 }
@@ -400,11 +423,12 @@ fn optimise(
 
 /// The first LM damping, relative to the diagonal of J^T J (a Gauss-Newton step).
 const LM_LAMBDA0: f64 = 1e-3;
-/// The damping's factors after a rejected and an accepted step, and where the search ends (the
-/// step has shrunk to the gradient's direction times nothing).
+/// The damping's factors after a rejected and an accepted step, and where the search ends on a
+/// freshly measured Jacobian (with Marquardt's scaling a step of about 1/100 of the gradient's
+/// Gauss-Newton length in each factor: no lower J near the best point).
 const LM_LAMBDA_UP: f64 = 8.0;
 const LM_LAMBDA_DOWN: f64 = 4.0;
-const LM_LAMBDA_MAX: f64 = 1e6;
+const LM_LAMBDA_MAX: f64 = 100.0;
 
 /// The six deviations Delta E_k (6.1) of an evaluation, %: J (6.5) is their norm.
 fn residuals(ev: &Evaluation) -> DVector<f64> {
@@ -424,11 +448,12 @@ fn with_params(x: &[f64]) -> CorrectionFactors {
 }
 
 /// d(Delta E_k)/dF_i at `at` by forward differences of [`JACOBIAN_STEPS`], the n virtual tests
-/// in parallel (a backward difference where the forward run is stopped by the supervisor).
-/// `None` when the budget of runs cannot pay for it.
+/// in parallel (a backward difference where the forward run is stopped by the supervisor); a
+/// probe with a lower J than `at` takes its place. `None` when the budget of runs cannot pay
+/// for it.
 fn jacobian(
     engine: &Engine,
-    at: &Evaluation,
+    at: &mut Evaluation,
     n: usize,
     opts: &CorrectionOptions,
 ) -> Result<Option<DMatrix<f64>>, EngineError> {
@@ -437,7 +462,7 @@ fn jacobian(
     }
     let x0 = params(&at.factors, n);
     let r0 = residuals(at);
-    let columns = (0..n)
+    let probes = (0..n)
         .into_par_iter()
         .map(|i| {
             let mut last = None;
@@ -447,7 +472,7 @@ fn jacobian(
                 match engine.evaluate(&with_params(&x)) {
                     Ok(ev) => {
                         progress(opts, engine, &format!("optimal, d/dF{}", i + 1), &ev);
-                        return Ok((residuals(&ev) - &r0) / h);
+                        return Ok(((residuals(&ev) - &r0) / h, ev));
                     }
                     Err(EngineError::EndedEarly { t, cause }) => last = Some((t, cause)),
                     Err(e) => return Err(e),
@@ -456,7 +481,16 @@ fn jacobian(
             let (t, cause) = last.expect("two tries");
             Err(EngineError::EndedEarly { t, cause })
         })
-        .collect::<Result<Vec<DVector<f64>>, EngineError>>()?;
+        .collect::<Result<Vec<(DVector<f64>, Evaluation)>, EngineError>>()?;
+    let columns: Vec<DVector<f64>> = probes.iter().map(|p| p.0.clone()).collect();
+    // The lowest J, the first of equals (the order of i, not of the threads).
+    if let Some((_, ev)) = probes
+        .into_iter()
+        .filter(|p| p.1.j_pct < at.j_pct)
+        .min_by(|a, b| a.1.j_pct.total_cmp(&b.1.j_pct))
+    {
+        *at = ev;
+    }
     Ok(Some(DMatrix::from_columns(&columns)))
 }
 
