@@ -1195,7 +1195,12 @@ fn pack(c: &WheelsetContact, hertz: [f64; 2 * NCAND]) -> [f64; NF] {
     out
 }
 
-fn unpack(v: &[f64; NF], rail: bool) -> TableEntry {
+/// Packed scalars of the primary points, height, roll and l (the first of the `NF`).
+const NP: usize = 19;
+
+/// The entry of the first `N` packed scalars (`N` = [`NF`]: all; [`NP`]: the candidates left
+/// at their defaults).
+fn unpack<const N: usize>(v: &[f64; N], rail: bool) -> TableEntry {
     let w = |o: usize| WheelScalars {
         rolling_radius: v[o],
         contact_angle: v[o + 1],
@@ -1208,6 +1213,9 @@ fn unpack(v: &[f64; NF], rail: bool) -> TableEntry {
     };
     let c = |m: usize| {
         let o = 19 + m * NC;
+        if o + NC > N {
+            return Candidate::default();
+        }
         Candidate {
             scalars: w(o),
             gap: v[o + 8],
@@ -1344,6 +1352,12 @@ impl GeometryTable {
 
     /// Bilinear interpolation at (y, psi), clamped to the grid. Allocation-free.
     pub fn lookup(&self, y: f64, psi: f64) -> TableEntry {
+        self.lookup_n::<NF>(y, psi)
+    }
+
+    /// [`GeometryTable::lookup`] of the first `N` packed scalars.
+    #[inline]
+    fn lookup_n<const N: usize>(&self, y: f64, psi: f64) -> TableEntry {
         let g = &self.grid;
         let fy =
             ((y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64).clamp(0.0, (g.ny - 1) as f64);
@@ -1358,8 +1372,8 @@ impl GeometryTable {
         let n10 = &self.nodes[j * g.ny + i + 1];
         let n01 = &self.nodes[(j + 1) * g.ny + i];
         let n11 = &self.nodes[(j + 1) * g.ny + i + 1];
-        let mut v = [0.0; NF];
-        for k in 0..NF {
+        let mut v = [0.0; N];
+        for k in 0..N {
             v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
                 + tp * ((1.0 - ty) * n01[k] + ty * n11[k]);
         }
@@ -1373,6 +1387,28 @@ impl GeometryTable {
     /// (one lookup instead of five; equal to the differences up to rounding); otherwise the
     /// differences are formed from four more lookups, as before. Allocation-free.
     pub fn lookup_with_slopes(&self, y: f64, psi: f64, h: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
+        self.lookup_with_slopes_n::<NF>(y, psi, h)
+    }
+
+    /// [`GeometryTable::lookup_with_slopes`] of the primary points only: the entry's candidates
+    /// are left at their defaults (zero), everything else is the same bits. For the
+    /// single-point path, which does not read them.
+    pub fn lookup_primary_with_slopes(
+        &self,
+        y: f64,
+        psi: f64,
+        h: f64,
+    ) -> (TableEntry, [f64; 2], [f64; 2]) {
+        self.lookup_with_slopes_n::<NP>(y, psi, h)
+    }
+
+    #[inline]
+    fn lookup_with_slopes_n<const N: usize>(
+        &self,
+        y: f64,
+        psi: f64,
+        h: f64,
+    ) -> (TableEntry, [f64; 2], [f64; 2]) {
         let g = &self.grid;
         let sy = (g.ny - 1) as f64 / (g.y_max - g.y_min);
         let sp = (g.npsi - 1) as f64 / (g.psi_max - g.psi_min);
@@ -1393,8 +1429,8 @@ impl GeometryTable {
                 let n10 = &self.nodes[j * g.ny + i + 1];
                 let n01 = &self.nodes[(j + 1) * g.ny + i];
                 let n11 = &self.nodes[(j + 1) * g.ny + i + 1];
-                let mut v = [0.0; NF];
-                for k in 0..NF {
+                let mut v = [0.0; N];
+                for k in 0..N {
                     v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
                         + tp * ((1.0 - ty) * n01[k] + ty * n11[k]);
                 }
@@ -1407,11 +1443,11 @@ impl GeometryTable {
                 return (unpack(&v, self.surface == Surface::Rail), d(16), d(17));
             }
         }
-        let e = self.lookup(y, psi);
-        let yp = self.lookup(y + h, psi);
-        let ym = self.lookup(y - h, psi);
-        let pp = self.lookup(y, psi + h);
-        let pm = self.lookup(y, psi - h);
+        let e = self.lookup_n::<N>(y, psi);
+        let yp = self.lookup_n::<N>(y + h, psi);
+        let ym = self.lookup_n::<N>(y - h, psi);
+        let pp = self.lookup_n::<N>(y, psi + h);
+        let pm = self.lookup_n::<N>(y, psi - h);
         let k = 0.5 / h;
         (
             e,

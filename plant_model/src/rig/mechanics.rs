@@ -317,7 +317,8 @@ pub struct Eval {
     pub phi_w: f64,
     pub z_w_dot: f64,
     pub phi_w_dot: f64,
-    /// The table entry used.
+    /// The table entry used (without [`Mechanics::two_point`] its candidates are not
+    /// interpolated and left at their defaults).
     pub entry: TableEntry,
     /// True when a normal load came out negative and was set to 0.
     pub lift: bool,
@@ -465,8 +466,13 @@ impl Mechanics {
     /// slopes of the cell, taken from one lookup ([`GeometryTable::lookup_with_slopes`]).
     #[inline]
     fn constraint(&self, y: f64, psi: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
-        // The table's lateral coordinate is -y: d/dy = -d/dy_table.
-        let (e, dh, dphi) = self.table.lookup_with_slopes(-y, psi, SLOPE_STEP);
+        // The table's lateral coordinate is -y: d/dy = -d/dy_table. The single-point path reads
+        // no candidates: they are not interpolated (the same bits for everything else).
+        let (e, dh, dphi) = if self.two_point {
+            self.table.lookup_with_slopes(-y, psi, SLOPE_STEP)
+        } else {
+            self.table.lookup_primary_with_slopes(-y, psi, SLOPE_STEP)
+        };
         (e, [-dh[0], dh[1]], [-dphi[0], dphi[1]])
     }
 
