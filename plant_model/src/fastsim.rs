@@ -237,7 +237,7 @@ pub fn fastsim(
         if !patch.y[i].is_finite() {
             return Err(FastsimError::Patch("strip position is not finite"));
         }
-        let ok = patch.p[i]
+        let ok = patch.p[i][..patch.elements()]
             .iter()
             .fold(true, |ok, &p| ok & (p.is_finite() & (p >= 0.0)));
         if !ok {
@@ -282,7 +282,7 @@ pub fn fastsim(
             x_prev[l] = patch.x_lead[i];
         }
         let (mut tx, mut ty) = ([0.0; LANES], [0.0; LANES]);
-        for j in (0..ELEMENTS).rev() {
+        for j in (0..patch.elements()).rev() {
             for l in 0..m {
                 let i = group[l];
                 let x = trail[l] + (j as f64 + 0.5) * dx[l];

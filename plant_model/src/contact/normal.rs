@@ -128,13 +128,19 @@ pub enum Discretisation {
     /// S1002/UIC60 cases is stated in this module's test
     /// `realtime_discretisation_error_against_50x50`: on those profiles it is of the size of the
     /// 50 x 50 EKP's own change from 50 to 45 strips (area ~4 %, p_max ~40 %, |F| ~3 % of mu N).
-    /// The Hertzian ellipse's FASTSIM forces on 25 strips: test
-    /// `realtime_hertz_patch_error_against_50_strips`.
+    /// The Hertzian ellipse on [`REALTIME_HERTZ_GRID`]: test
+    /// `hertz::tests::realtime_grid_fastsim_error`.
     RealTime,
 }
 
 /// Strips per patch of [`Discretisation::RealTime`].
 pub const REALTIME_STRIPS: usize = 25;
+
+/// Strips and elements per strip of the Hertzian ellipse of [`Discretisation::RealTime`]:
+/// 600 elements instead of 50 x 50, FASTSIM's forces within 1 % of mu N of those on 50 x 50
+/// and its small-creepage forces within 0.2 % of Kalker's linear theory (test
+/// `hertz::tests::realtime_grid_fastsim_error`).
+pub const REALTIME_HERTZ_GRID: (usize, usize) = (20, 30);
 
 impl Discretisation {
     /// Strips per patch.
@@ -142,6 +148,14 @@ impl Discretisation {
         match self {
             Discretisation::Full => STRIPS,
             Discretisation::RealTime => REALTIME_STRIPS,
+        }
+    }
+
+    /// Strips and elements per strip of the Hertzian ellipse handed to FASTSIM.
+    pub fn hertz_grid(self) -> (usize, usize) {
+        match self {
+            Discretisation::Full => (STRIPS, ELEMENTS),
+            Discretisation::RealTime => REALTIME_HERTZ_GRID,
         }
     }
 }
@@ -161,7 +175,15 @@ pub fn solve_normal_with(
             if check_inputs(sections, normal_force, material)? {
                 return Ok(0);
             }
-            hertz::solve_into(sections, normal_force, material, strips, &mut out[0])?;
+            let (strips, elements) = discretisation.hertz_grid();
+            hertz::solve_checked_into(
+                sections,
+                normal_force,
+                material,
+                strips,
+                elements,
+                &mut out[0],
+            )?;
             Ok(1)
         }
         NormalModel::Kp => kp::solve_with_epsilon_strips(
@@ -511,6 +533,7 @@ impl StripSet {
     /// derived fields. Returns the force carried.
     pub fn write_patch(&self, p0: f64, penetration: f64, patch: &mut Patch) -> f64 {
         patch.n_strips = self.n;
+        patch.n_elements = ELEMENTS;
         patch.dy = self.dy;
         patch.y = self.y;
         patch.x_lead = self.x_lead;
@@ -1216,8 +1239,10 @@ mod tests {
         assert!(e[2] < 0.07, "|F| / (mu N) {}", e[2]);
     }
 
-    /// FASTSIM on the Hertzian ellipse of the real-time discretisation ([`REALTIME_STRIPS`]
-    /// strips) against the 50 strips of [`Discretisation::Full`], on the cases of
+    /// FASTSIM on the Hertzian ellipse on [`REALTIME_STRIPS`] strips of [`ELEMENTS`] elements
+    /// (the real-time grid of the previous round; now [`REALTIME_HERTZ_GRID`], test
+    /// `hertz::tests::realtime_grid_fastsim_error`) against the 50 strips of
+    /// [`Discretisation::Full`], on the cases of
     /// `realtime_discretisation_error_against_50x50` (S1002 / UIC60 1:40, rail and 1 m rollers,
     /// dy -1..5 mm, yaw 0 / 25 mrad, 40 / 80 / 120 kN, both wheels) and three creepage sets
     /// (small: xi 1e-4, spin 0.01 1/m, nearly linear; the benchmark's 1e-3 / 0.05 1/m; large:
@@ -1279,16 +1304,9 @@ mod tests {
                                 &mut full,
                             )
                             .expect("Hertz");
-                            let kr = solve_normal_with(
-                                NormalModel::Hertz,
-                                &s,
-                                n,
-                                m,
-                                Discretisation::RealTime,
-                                &mut rt,
-                            )
-                            .expect("Hertz");
-                            assert_eq!((kf, kr), (1, 1));
+                            hertz::solve_into(&s, n, m, REALTIME_STRIPS, &mut rt[0])
+                                .expect("Hertz");
+                            assert_eq!(kf, 1);
                             let (pf, pr) = (&full[0], &rt[0]);
                             assert_eq!(pf.n_strips, STRIPS);
                             assert_eq!(pr.n_strips, REALTIME_STRIPS);

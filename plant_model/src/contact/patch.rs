@@ -18,9 +18,10 @@ pub const ELEMENTS: usize = 50;
 
 /// One contact patch, discretised for the tangential problem: `n_strips` strips parallel to x,
 /// strip `i` centred at `y[i]` with width `dy`, running from `x_trail[i]` to `x_lead[i]`
-/// (x_lead >= x_trail; both 0 for an empty strip), each cut into [`ELEMENTS`] equal elements whose
-/// pressure is `p[i][j]` (Pa) at the element centre
-/// `x_j = x_trail + (j + 0.5) (x_lead - x_trail) / ELEMENTS`.
+/// (x_lead >= x_trail; both 0 for an empty strip), each cut into `n_elements` (at most
+/// [`ELEMENTS`]) equal elements whose pressure is `p[i][j]` (Pa, `j < n_elements`; the rest of
+/// the row unused) at the element centre
+/// `x_j = x_trail + (j + 0.5) (x_lead - x_trail) / n_elements`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Patch {
     pub n_strips: usize,
@@ -29,6 +30,9 @@ pub struct Patch {
     pub x_lead: [f64; STRIPS],
     pub x_trail: [f64; STRIPS],
     pub p: [[f64; ELEMENTS]; STRIPS],
+    /// Elements along each strip, 1..=[`ELEMENTS`] ([`ELEMENTS`] unless a coarser grid was
+    /// asked for, e.g. the real-time Hertzian ellipse, `contact::hertz::patch_grid_into`).
+    pub n_elements: usize,
     /// Normal force carried by the patch, N (the integral of p).
     pub normal_force: f64,
     /// Area, m^2.
@@ -55,6 +59,7 @@ impl Patch {
             x_lead: [0.0; STRIPS],
             x_trail: [0.0; STRIPS],
             p: [[0.0; ELEMENTS]; STRIPS],
+            n_elements: ELEMENTS,
             normal_force: 0.0,
             area: 0.0,
             p_max: 0.0,
@@ -141,10 +146,15 @@ impl Patch {
         }
         let len = self.x_lead[i] - self.x_trail[i];
         if len.is_finite() && len > 0.0 {
-            len / ELEMENTS as f64
+            len / self.elements() as f64
         } else {
             0.0
         }
+    }
+
+    /// Elements per strip in use: `n_elements` clamped to 1..=[`ELEMENTS`].
+    pub fn elements(&self) -> usize {
+        self.n_elements.clamp(1, ELEMENTS)
     }
 
     /// Centre x of element `j` of strip `i`, m.
@@ -157,7 +167,7 @@ impl Patch {
         let mut f = 0.0;
         for i in 0..self.n_strips.min(STRIPS) {
             let da = self.element_length(i) * self.dy;
-            f += self.p[i].iter().sum::<f64>() * da;
+            f += self.p[i][..self.elements()].iter().sum::<f64>() * da;
         }
         f
     }
