@@ -229,14 +229,26 @@ impl CreepLaw {
     /// (F_x, F_y, M_z) on the wheel in the thesis contact frame (y to the left).
     #[inline]
     pub fn linear(&self, xi: &Creepage, n: f64) -> [f64; 3] {
-        if n <= 0.0 || self.c_ref <= 0.0 {
-            return [0.0; 3];
-        }
-        let scale = if self.n_ref > 0.0 {
+        self.linear_scaled(xi, n, self.scale(n))
+    }
+
+    /// The Hertzian scale `(n / n_ref)^(1/3)` of the patch size c at load `n` (1 before the
+    /// first evaluation).
+    #[inline]
+    pub fn scale(&self, n: f64) -> f64 {
+        if self.n_ref > 0.0 {
             (n / self.n_ref).cbrt()
         } else {
             1.0
-        };
+        }
+    }
+
+    /// [`CreepLaw::linear`] with `scale` = [`CreepLaw::scale`]`(n)` given.
+    #[inline]
+    pub fn linear_scaled(&self, xi: &Creepage, n: f64, scale: f64) -> [f64; 3] {
+        if n <= 0.0 || self.c_ref <= 0.0 {
+            return [0.0; 3];
+        }
         let c = self.c_ref * scale;
         let gc2 = self.g * c * c;
         let fx = -gc2 * self.c11 * xi.xi_x;
@@ -260,7 +272,13 @@ impl CreepLaw {
     /// The law's forces at load `n`: the saturated linear law plus the FASTSIM correction.
     #[inline]
     pub fn forces(&self, xi: &Creepage, n: f64) -> [f64; 3] {
-        let f = self.linear(xi, n);
+        self.forces_scaled(xi, n, self.scale(n))
+    }
+
+    /// [`CreepLaw::forces`] with `scale` = [`CreepLaw::scale`]`(n)` given.
+    #[inline]
+    pub fn forces_scaled(&self, xi: &Creepage, n: f64, scale: f64) -> [f64; 3] {
+        let f = self.linear_scaled(xi, n, scale);
         [
             f[0] + self.correction[0] * n,
             f[1] + self.correction[1] * n,
@@ -410,6 +428,10 @@ pub struct Mechanics {
     pub two_point: bool,
     /// Contact modulus E* of the material, Pa.
     pub e_star: f64,
+    /// Per wheel, the primary law's `n_ref`, a reference load and the law's
+    /// [`CreepLaw::scale`] there ([`Mechanics::prepare_step`]): the step's stages reuse the
+    /// cube root while law and load are these (the same bits; anything else computes it).
+    pub scale_cache: [[f64; 3]; 2],
 }
 
 impl Mechanics {
@@ -442,6 +464,18 @@ impl Mechanics {
             n_prev: [w; 2],
             two_point: false,
             e_star: material.contact_modulus(),
+            scale_cache: [[f64::NAN; 3]; 2],
+        }
+    }
+
+    /// Caches the primary laws' [`CreepLaw::scale`] at the single-point reference loads
+    /// `max(n_prev, N_FLOOR)` for the stages of a step (call after setting `n_prev` and the
+    /// laws; a stale cache is never used, it only costs the cube roots).
+    pub fn prepare_step(&mut self) {
+        for i in 0..2 {
+            let nref = self.n_prev[i].max(N_FLOOR);
+            let law = &self.laws[i];
+            self.scale_cache[i] = [law.n_ref, nref, law.scale(nref)];
         }
     }
 
@@ -478,6 +512,13 @@ impl Mechanics {
 
     /// The right-hand side of the mechanics (module doc).
     pub fn eval(&self, s: &[f64; NM], env: &Environment, loads: &BogieLoads) -> Eval {
+        self.eval_inline(s, env, loads)
+    }
+
+    /// [`Mechanics::eval`] inlined into the caller, for the integrator's stages, which read
+    /// only the rates (the compiler drops the rest of the [`Eval`]).
+    #[inline(always)]
+    pub(crate) fn eval_inline(&self, s: &[f64; NM], env: &Environment, loads: &BogieLoads) -> Eval {
         let p = &self.p;
         let (y, psi) = (s[YW], s[PSW]);
         let (yd, psid) = (s[YWD], s[PSWD]);
@@ -621,7 +662,14 @@ impl Mechanics {
                     };
                     if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
                         let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
-                        let c = self.law(i, k).forces(&xi, nref);
+                        let law = self.law(i, k);
+                        let cache = &self.scale_cache[i];
+                        let scale = if k == 0 && cache[0] == law.n_ref && cache[1] == nref {
+                            cache[2]
+                        } else {
+                            law.scale(nref)
+                        };
+                        let c = law.forces_scaled(&xi, nref, scale);
                         per_n[i][k] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
                         xis[i][k] = xi;
                         speed[i] = v;

@@ -541,6 +541,16 @@ impl RigPlant {
 
     /// Right-hand side of the whole plant.
     fn rhs(&self, s: &[f64; NS], held: &Held) -> ([f64; NS], Eval) {
+        self.rhs_inline(s, held)
+    }
+
+    /// The rates of [`RigPlant::rhs`] only (the integrator's stages; the same arithmetic).
+    fn rates(&self, s: &[f64; NS], held: &Held) -> [f64; NS] {
+        self.rhs_inline(s, held).0
+    }
+
+    #[inline(always)]
+    fn rhs_inline(&self, s: &[f64; NS], held: &Held) -> ([f64; NS], Eval) {
         let strokes = self.strokes(s);
         let mut force = [0.0; 3];
         for (j, f) in force.iter_mut().enumerate() {
@@ -565,7 +575,7 @@ impl RigPlant {
         };
         let mut ms = [0.0; NM];
         ms.copy_from_slice(&s[..NM]);
-        let e = self.mech.eval(&ms, &env, &loads);
+        let e = self.mech.eval_inline(&ms, &env, &loads);
         let mut out = [0.0; NS];
         out[..NM].copy_from_slice(&e.rate);
         let torque = |i: usize| {
@@ -667,6 +677,7 @@ impl RigPlant {
             e0 = self.rhs(&s, &held).1;
         }
         self.mech.n_prev = [e0.wheels[0].n, e0.wheels[1].n];
+        self.mech.prepare_step();
         let n = substeps_for(dt, self.osc_rate, self.theta.0).max(substeps_for(
             dt,
             self.mech.creep_rate(&e0, self.j_roller),
@@ -675,7 +686,7 @@ impl RigPlant {
         let h = dt / f64::from(n);
         let mut x = s;
         for _ in 0..n {
-            x = rk4(&x, h, |z| self.rhs(z, &held).0);
+            x = rk4(&x, h, |z| self.rates(z, &held));
         }
         if self.mech.clamp_bogie {
             for k in [ZB, YB, PSB, PHB] {
