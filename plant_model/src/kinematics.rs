@@ -153,26 +153,28 @@ fn mul_t(m1: &M3, m2: &M3) -> M3 {
     out
 }
 
+/// The name of the first non-finite of `check`'s values (in their order there).
+#[cold]
+fn first_non_finite(values: &[f64; 12]) -> &'static str {
+    const NAMES: [&str; 12] = [
+        "V", "Omega_w", "y'", "z'", "psi", "psi'", "phi", "phi'", "delta", "r", "l", "r0",
+    ];
+    values
+        .iter()
+        .zip(NAMES)
+        .find(|(x, _)| !x.is_finite())
+        .map_or("?", |(_, name)| name)
+}
+
 /// Checked inputs: (beta, Omega_ro = V/s0, roller surface speed at the contact Omega_ro s).
 fn check(m: &WheelsetMotion, g: &ContactKinematics) -> Result<(f64, f64, f64), KinematicsError> {
-    let finite = [
-        (m.v, "V"),
-        (m.omega_w, "Omega_w"),
-        (m.y_dot, "y'"),
-        (m.z_dot, "z'"),
-        (m.psi, "psi"),
-        (m.psi_dot, "psi'"),
-        (m.phi, "phi"),
-        (m.phi_dot, "phi'"),
-        (g.delta, "delta"),
-        (g.r, "r"),
-        (g.l, "l"),
-        (g.r0, "r0"),
+    let values = [
+        m.v, m.omega_w, m.y_dot, m.z_dot, m.psi, m.psi_dot, m.phi, m.phi_dot, g.delta, g.r, g.l,
+        g.r0,
     ];
-    for (x, name) in finite {
-        if !x.is_finite() {
-            return Err(KinematicsError::NonFinite(name));
-        }
+    // All finite (the usual case) in one pass without branches; the name only on failure.
+    if !values.iter().fold(true, |ok, x| ok & x.is_finite()) {
+        return Err(KinematicsError::NonFinite(first_non_finite(&values)));
     }
     if m.v <= 0.0 {
         return Err(KinematicsError::Speed(m.v));
@@ -247,7 +249,6 @@ pub fn creepages_with(
     g: &ContactKinematics,
     trig: &AngleTrig,
 ) -> Result<Creepage, KinematicsError> {
-    let (_, omega_ro, v_surface) = check(m, g)?;
     let (sp, cp) = trig.psi;
     let (sf, cf) = trig.phi;
     let (sb, cb) = trig.beta;
@@ -258,11 +259,10 @@ pub fn creepages_with(
         [sp * cf, cp * cf, -sf],
         [sp * sf, cp * sf, cf],
     ];
-    // (3.29)/(3.30), (3.40)/(3.41) sign of the lateral side, (3.47)/(3.48)
-    let (u_bar, z_sign, a_w2c): (V3, f64, M3) = match side {
+    // (3.29)/(3.30), (3.47)/(3.48)
+    let (u_bar, a_w2c): (V3, M3) = match side {
         Side::Left => (
             [g.r * sb, g.l, -g.r * cb],
-            -1.0,
             [
                 [cb, 0.0, sb],
                 [-sb * sd, cd, cb * sd],
@@ -271,7 +271,6 @@ pub fn creepages_with(
         ),
         Side::Right => (
             [-g.r * sb, -g.l, -g.r * cb],
-            1.0,
             [
                 [cb, 0.0, -sb],
                 [-sb * sd, cd, -cb * sd],
@@ -280,6 +279,31 @@ pub fn creepages_with(
         ),
     };
     let u_w = mul(&a_w2i, &u_bar);
+    // (3.49)/(3.50)
+    let a_i2c = mul_t(&a_w2c, &a_w2i);
+    creepages_in_frame(side, m, g, trig, &u_w, &a_i2c)
+}
+
+/// [`creepages_with`] with the wheel's contact point `u_w = A^{w2i} u_bar_w` ((3.29)/(3.30))
+/// and the contact frame `A^{i2c} = A^{w2c} (A^{w2i})^T` ((3.47)-(3.50)) given, as the plant
+/// has them from its contact forces (formed with the same arithmetic there: the same bits).
+pub fn creepages_in_frame(
+    side: Side,
+    m: &WheelsetMotion,
+    g: &ContactKinematics,
+    trig: &AngleTrig,
+    u_w: &[f64; 3],
+    a_i2c: &[[f64; 3]; 3],
+) -> Result<Creepage, KinematicsError> {
+    let (_, omega_ro, v_surface) = check(m, g)?;
+    let (sp, cp) = trig.psi;
+    let (sf, cf) = trig.phi;
+    let (sb, cb) = trig.beta;
+    // (3.40)/(3.41) sign of the lateral side
+    let z_sign = match side {
+        Side::Left => -1.0,
+        Side::Right => 1.0,
+    };
     // (3.35)
     let omega_w = [
         m.phi_dot * cp - m.omega_w * sp * cf,
@@ -287,17 +311,15 @@ pub fn creepages_with(
         m.psi_dot + m.omega_w * sf,
     ];
     // (3.32)
-    let rot = cross(&omega_w, &u_w);
+    let rot = cross(&omega_w, u_w);
     let v_w = [rot[0], m.y_dot + rot[1], m.z_dot + rot[2]];
     // (3.42)/(3.43): omega_ro = (0, -V/s0, 0)
     let v_ro = [-v_surface * cb, 0.0, z_sign * v_surface * sb];
     // (3.44)-(3.46)
     let dv = [v_w[0] - v_ro[0], v_w[1] - v_ro[1], v_w[2] - v_ro[2]];
     let dw = [omega_w[0], omega_w[1] + omega_ro, omega_w[2]];
-    // (3.49)/(3.50)
-    let a_i2c = mul_t(&a_w2c, &a_w2i);
-    let dv_c = mul(&a_i2c, &dv);
-    let dw_c = mul(&a_i2c, &dw);
+    let dv_c = mul(a_i2c, &dv);
+    let dw_c = mul(a_i2c, &dw);
     // (3.61)-(3.66)
     Ok(Creepage {
         xi_x: dv_c[0] / m.v,

@@ -109,7 +109,9 @@ use crate::geometry::{
     WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
-use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
+use crate::kinematics::{
+    AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_in_frame,
+};
 use std::sync::Arc;
 
 /// Number of mechanical states.
@@ -660,7 +662,7 @@ impl Mechanics {
                         r0: p.r0,
                         s0: self.s0,
                     };
-                    if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
+                    if let Ok(xi) = creepages_in_frame(side, &motion, &geo, &trig, &u[i][k], &a) {
                         let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
                         let law = self.law(i, k);
                         let cache = &self.scale_cache[i];
