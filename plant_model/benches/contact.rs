@@ -5,7 +5,8 @@
 //!
 //! Per tick, three variants of both wheels: `both_wheels/*` is the real-time path, what the
 //! plants' contact core runs (sections from the precomputed `SectionsTable`, the real-time
-//! discretisation of 25 strips: EKP/KP patches, and the Hertzian ellipse handed to FASTSIM);
+//! discretisation: EKP/KP patches on 25 strips, the Hertzian ellipse handed to FASTSIM on
+//! 20 strips of 30 elements);
 //! `both_wheels_table_50x50/*` the same sections with the default 50 x 50 patch; and
 //! `both_wheels_sections_at/*` the earlier path (`sections_at` on the table's scalars, 50 x 50).
 //!

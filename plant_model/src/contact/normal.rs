@@ -137,9 +137,9 @@ pub enum Discretisation {
 pub const REALTIME_STRIPS: usize = 25;
 
 /// Strips and elements per strip of the Hertzian ellipse of [`Discretisation::RealTime`]:
-/// 600 elements instead of 50 x 50, FASTSIM's forces within 1 % of mu N of those on 50 x 50
-/// and its small-creepage forces within 0.2 % of Kalker's linear theory (test
-/// `hertz::tests::realtime_grid_fastsim_error`).
+/// 600 elements (its KP/EKP patches have 25 x 50, [`Discretisation::Full`] 50 x 50); FASTSIM's
+/// forces on it within 1 % of mu N of those on 50 x 50 and its small-creepage forces within
+/// 0.2 % of Kalker's linear theory (test `hertz::tests::realtime_grid_fastsim_error`).
 pub const REALTIME_HERTZ_GRID: (usize, usize) = (20, 30);
 
 impl Discretisation {

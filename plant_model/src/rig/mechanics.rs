@@ -84,9 +84,11 @@
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
 //!   the rig file's model in the [`Discretisation`] of the plant options, by default
-//!   [`Discretisation::RealTime`], 25 strips of 50 elements, its error against 50 x 50 stated
-//!   in `contact::normal`'s tests `realtime_discretisation_error_against_50x50` (KP/EKP) and
-//!   `realtime_hertz_patch_error_against_50_strips` (Hertz: only FASTSIM's patch changes);
+//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 50 elements, its error against
+//!   50 x 50 stated in `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
+//!   Hertz's ellipse handed to FASTSIM on 20 strips of 30 elements, FASTSIM's error against
+//!   50 x 50 and Kalker's linear theory stated in `contact::hertz`'s test
+//!   `realtime_grid_fastsim_error` (area, p_max and semi-axes are analytic);
 //!   FASTSIM on the patches) is evaluated every `contact_interval` steps at the current
 //!   normal load and creepages ([`ContactCore::update`]); between evaluations, and inside the
 //!   integrator's stages, the forces follow Kalker's linear law on the core's patch

@@ -128,9 +128,10 @@ pub struct RigOptions {
     pub grid: TableGrid,
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
-    /// Patch discretisation of KP/EKP in the contact core (default
-    /// [`Discretisation::RealTime`], 25 strips; its error against 50 x 50 is stated in
-    /// `contact::normal`'s test `realtime_discretisation_error_against_50x50`).
+    /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
+    /// on 25 strips, its error against 50 x 50 stated in `contact::normal`'s test
+    /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
+    /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
     pub discretisation: Discretisation,
     /// The contact core's sections by `ContactGeometry::sections_at` at every evaluation (the
     /// earlier path: 70-100 us per wheel, closer to the exact geometry between the table's
