@@ -1714,7 +1714,8 @@ mod tests {
     /// `lookup_with_slopes` gives `lookup`'s entry (the same bits) and the central differences
     /// of height and roll: equal to them up to rounding inside a cell (the bilinear slopes),
     /// and the differences themselves where `+-h` leaves the cell or the grid. Points all over
-    /// the grid, on and next to nodes, at and outside the edges; rollers and rail.
+    /// the grid, on and next to nodes, at and outside the edges; rollers and rail. And
+    /// `lookup_primary_with_slopes` gives the same bits without the candidates.
     #[test]
     fn lookup_with_slopes_matches_central_differences() {
         let g = geometry();
@@ -1748,6 +1749,15 @@ mod tests {
                 for &psi in &ps {
                     let (e, dh, dr) = t.lookup_with_slopes(y, psi, h);
                     assert_eq!(e, t.lookup(y, psi), "entry at ({y}, {psi})");
+                    // The primary-only variant: the same bits, candidates at their defaults.
+                    let (ep, dhp, drp) = t.lookup_primary_with_slopes(y, psi, h);
+                    let primary = TableEntry {
+                        right_candidates: Default::default(),
+                        left_candidates: Default::default(),
+                        ..e
+                    };
+                    assert_eq!(ep, primary, "primary entry at ({y}, {psi})");
+                    assert_eq!((dhp, drp), (dh, dr), "primary slopes at ({y}, {psi})");
                     let yp = t.lookup(y + h, psi);
                     let ym = t.lookup(y - h, psi);
                     let pp = t.lookup(y, psi + h);
