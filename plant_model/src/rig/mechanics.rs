@@ -84,9 +84,11 @@
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
 //!   the rig file's model in the [`Discretisation`] of the plant options, by default
-//!   [`Discretisation::RealTime`], 25 strips of 50 elements, its error against 50 x 50 stated
-//!   in `contact::normal`'s tests `realtime_discretisation_error_against_50x50` (KP/EKP) and
-//!   `realtime_hertz_patch_error_against_50_strips` (Hertz: only FASTSIM's patch changes);
+//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 50 elements, its error against
+//!   50 x 50 stated in `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
+//!   Hertz's ellipse handed to FASTSIM on 20 strips of 30 elements, FASTSIM's error against
+//!   50 x 50 and Kalker's linear theory stated in `contact::hertz`'s test
+//!   `realtime_grid_fastsim_error` (area, p_max and semi-axes are analytic);
 //!   FASTSIM on the patches) is evaluated every `contact_interval` steps at the current
 //!   normal load and creepages ([`ContactCore::update`]); between evaluations, and inside the
 //!   integrator's stages, the forces follow Kalker's linear law on the core's patch
@@ -109,7 +111,9 @@ use crate::geometry::{
     WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
-use crate::kinematics::{AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_with};
+use crate::kinematics::{
+    AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_in_frame,
+};
 use std::sync::Arc;
 
 /// Number of mechanical states.
@@ -229,14 +233,26 @@ impl CreepLaw {
     /// (F_x, F_y, M_z) on the wheel in the thesis contact frame (y to the left).
     #[inline]
     pub fn linear(&self, xi: &Creepage, n: f64) -> [f64; 3] {
-        if n <= 0.0 || self.c_ref <= 0.0 {
-            return [0.0; 3];
-        }
-        let scale = if self.n_ref > 0.0 {
+        self.linear_scaled(xi, n, self.scale(n))
+    }
+
+    /// The Hertzian scale `(n / n_ref)^(1/3)` of the patch size c at load `n` (1 before the
+    /// first evaluation).
+    #[inline]
+    pub fn scale(&self, n: f64) -> f64 {
+        if self.n_ref > 0.0 {
             (n / self.n_ref).cbrt()
         } else {
             1.0
-        };
+        }
+    }
+
+    /// [`CreepLaw::linear`] with `scale` = [`CreepLaw::scale`]`(n)` given.
+    #[inline]
+    pub fn linear_scaled(&self, xi: &Creepage, n: f64, scale: f64) -> [f64; 3] {
+        if n <= 0.0 || self.c_ref <= 0.0 {
+            return [0.0; 3];
+        }
         let c = self.c_ref * scale;
         let gc2 = self.g * c * c;
         let fx = -gc2 * self.c11 * xi.xi_x;
@@ -260,7 +276,13 @@ impl CreepLaw {
     /// The law's forces at load `n`: the saturated linear law plus the FASTSIM correction.
     #[inline]
     pub fn forces(&self, xi: &Creepage, n: f64) -> [f64; 3] {
-        let f = self.linear(xi, n);
+        self.forces_scaled(xi, n, self.scale(n))
+    }
+
+    /// [`CreepLaw::forces`] with `scale` = [`CreepLaw::scale`]`(n)` given.
+    #[inline]
+    pub fn forces_scaled(&self, xi: &Creepage, n: f64, scale: f64) -> [f64; 3] {
+        let f = self.linear_scaled(xi, n, scale);
         [
             f[0] + self.correction[0] * n,
             f[1] + self.correction[1] * n,
@@ -317,7 +339,8 @@ pub struct Eval {
     pub phi_w: f64,
     pub z_w_dot: f64,
     pub phi_w_dot: f64,
-    /// The table entry used.
+    /// The table entry used (without [`Mechanics::two_point`] its candidates are not
+    /// interpolated and left at their defaults).
     pub entry: TableEntry,
     /// True when a normal load came out negative and was set to 0.
     pub lift: bool,
@@ -409,6 +432,10 @@ pub struct Mechanics {
     pub two_point: bool,
     /// Contact modulus E* of the material, Pa.
     pub e_star: f64,
+    /// Per wheel, the primary law's `n_ref`, a reference load and the law's
+    /// [`CreepLaw::scale`] there ([`Mechanics::prepare_step`]): the step's stages reuse the
+    /// cube root while law and load are these (the same bits; anything else computes it).
+    pub scale_cache: [[f64; 3]; 2],
 }
 
 impl Mechanics {
@@ -441,6 +468,18 @@ impl Mechanics {
             n_prev: [w; 2],
             two_point: false,
             e_star: material.contact_modulus(),
+            scale_cache: [[f64::NAN; 3]; 2],
+        }
+    }
+
+    /// Caches the primary laws' [`CreepLaw::scale`] at the single-point reference loads
+    /// `max(n_prev, N_FLOOR)` for the stages of a step (call after setting `n_prev` and the
+    /// laws; a stale cache is never used, it only costs the cube roots).
+    pub fn prepare_step(&mut self) {
+        for i in 0..2 {
+            let nref = self.n_prev[i].max(N_FLOOR);
+            let law = &self.laws[i];
+            self.scale_cache[i] = [law.n_ref, nref, law.scale(nref)];
         }
     }
 
@@ -465,13 +504,25 @@ impl Mechanics {
     /// slopes of the cell, taken from one lookup ([`GeometryTable::lookup_with_slopes`]).
     #[inline]
     fn constraint(&self, y: f64, psi: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
-        // The table's lateral coordinate is -y: d/dy = -d/dy_table.
-        let (e, dh, dphi) = self.table.lookup_with_slopes(-y, psi, SLOPE_STEP);
+        // The table's lateral coordinate is -y: d/dy = -d/dy_table. The single-point path reads
+        // no candidates: they are not interpolated (the same bits for everything else).
+        let (e, dh, dphi) = if self.two_point {
+            self.table.lookup_with_slopes(-y, psi, SLOPE_STEP)
+        } else {
+            self.table.lookup_primary_with_slopes(-y, psi, SLOPE_STEP)
+        };
         (e, [-dh[0], dh[1]], [-dphi[0], dphi[1]])
     }
 
     /// The right-hand side of the mechanics (module doc).
     pub fn eval(&self, s: &[f64; NM], env: &Environment, loads: &BogieLoads) -> Eval {
+        self.eval_inline(s, env, loads)
+    }
+
+    /// [`Mechanics::eval`] inlined into the caller, for the integrator's stages, which read
+    /// only the rates (the compiler drops the rest of the [`Eval`]).
+    #[inline(always)]
+    pub(crate) fn eval_inline(&self, s: &[f64; NM], env: &Environment, loads: &BogieLoads) -> Eval {
         let p = &self.p;
         let (y, psi) = (s[YW], s[PSW]);
         let (yd, psid) = (s[YWD], s[PSWD]);
@@ -613,9 +664,16 @@ impl Mechanics {
                         r0: p.r0,
                         s0: self.s0,
                     };
-                    if let Ok(xi) = creepages_with(side, &motion, &geo, &trig) {
+                    if let Ok(xi) = creepages_in_frame(side, &motion, &geo, &trig, &u[i][k], &a) {
                         let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
-                        let c = self.law(i, k).forces(&xi, nref);
+                        let law = self.law(i, k);
+                        let cache = &self.scale_cache[i];
+                        let scale = if k == 0 && cache[0] == law.n_ref && cache[1] == nref {
+                            cache[2]
+                        } else {
+                            law.scale(nref)
+                        };
+                        let c = law.forces_scaled(&xi, nref, scale);
                         per_n[i][k] = [f * c[0] / nref, f * c[1] / nref, f * c[2] / nref];
                         xis[i][k] = xi;
                         speed[i] = v;

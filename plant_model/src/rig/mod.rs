@@ -128,9 +128,10 @@ pub struct RigOptions {
     pub grid: TableGrid,
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
-    /// Patch discretisation of KP/EKP in the contact core (default
-    /// [`Discretisation::RealTime`], 25 strips; its error against 50 x 50 is stated in
-    /// `contact::normal`'s test `realtime_discretisation_error_against_50x50`).
+    /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
+    /// on 25 strips, its error against 50 x 50 stated in `contact::normal`'s test
+    /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
+    /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
     pub discretisation: Discretisation,
     /// The contact core's sections by `ContactGeometry::sections_at` at every evaluation (the
     /// earlier path: 70-100 us per wheel, closer to the exact geometry between the table's
@@ -541,6 +542,16 @@ impl RigPlant {
 
     /// Right-hand side of the whole plant.
     fn rhs(&self, s: &[f64; NS], held: &Held) -> ([f64; NS], Eval) {
+        self.rhs_inline(s, held)
+    }
+
+    /// The rates of [`RigPlant::rhs`] only (the integrator's stages; the same arithmetic).
+    fn rates(&self, s: &[f64; NS], held: &Held) -> [f64; NS] {
+        self.rhs_inline(s, held).0
+    }
+
+    #[inline(always)]
+    fn rhs_inline(&self, s: &[f64; NS], held: &Held) -> ([f64; NS], Eval) {
         let strokes = self.strokes(s);
         let mut force = [0.0; 3];
         for (j, f) in force.iter_mut().enumerate() {
@@ -565,7 +576,7 @@ impl RigPlant {
         };
         let mut ms = [0.0; NM];
         ms.copy_from_slice(&s[..NM]);
-        let e = self.mech.eval(&ms, &env, &loads);
+        let e = self.mech.eval_inline(&ms, &env, &loads);
         let mut out = [0.0; NS];
         out[..NM].copy_from_slice(&e.rate);
         let torque = |i: usize| {
@@ -667,6 +678,7 @@ impl RigPlant {
             e0 = self.rhs(&s, &held).1;
         }
         self.mech.n_prev = [e0.wheels[0].n, e0.wheels[1].n];
+        self.mech.prepare_step();
         let n = substeps_for(dt, self.osc_rate, self.theta.0).max(substeps_for(
             dt,
             self.mech.creep_rate(&e0, self.j_roller),
@@ -675,7 +687,7 @@ impl RigPlant {
         let h = dt / f64::from(n);
         let mut x = s;
         for _ in 0..n {
-            x = rk4(&x, h, |z| self.rhs(z, &held).0);
+            x = rk4(&x, h, |z| self.rates(z, &held));
         }
         if self.mech.clamp_bogie {
             for k in [ZB, YB, PSB, PHB] {
