@@ -64,10 +64,11 @@
 //! flange-root point has too narrow a window for Hertz's secant, and the normal problem of a
 //! candidate only distributes that candidate's own load over the patches it finds.
 //!
-//! Known limits: where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm,
-//! the flange root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the
-//! region's border, a jump of its scalars while it may still carry part of the load; and the
-//! slide through the root fillet at 6.2 mm is steeper than the table's 0.25 mm cells resolve.
+//! Where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm, the flange
+//! root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the region's
+//! border, a jump of its scalars while it may still carry part of the load; and the slide
+//! through the root fillet at 6.2 mm takes a few hundredths of a millimetre. The
+//! [`GeometryTable`] subdivides its cells there (its doc), so its interpolation resolves them.
 
 // Negated comparisons are used on purpose: they reject NaN along with out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
@@ -1295,16 +1296,153 @@ impl ContactGeometry {
     }
 }
 
+/// Subdivisions of a table cell in y where a candidate slides or jumps along the wheel profile
+/// ([`GeometryTable`]): 0.25 mm cells become 0.05 mm ones.
+pub const REFINE_DIV: usize = 5;
+/// Motion of a candidate point along the wheel profile over one cell of the grid (m) beyond
+/// which that cell is subdivided ([`GeometryTable`]): half [`MIN_POINT_SPACING`]. On the tread
+/// a contact point moves by up to a few millimetres per millimetre of lateral displacement
+/// (0.25-0.75 mm over a 0.25 mm cell); more is a jump, a fold or the slide through a conformal
+/// fillet.
+const REFINE_SLIDE: f64 = 0.5 * MIN_POINT_SPACING;
+/// Gap (m) below which a candidate can carry load: four times the elastic approach of a 250 kN
+/// wheel on the tread (about 0.25 mm). Candidates farther from the rail at both nodes of a
+/// cell do not refine it.
+const REFINE_GAP: f64 = 1.0e-3;
+
+/// The table's nodes in y: the grid's, with the cells where a contact point slides or jumps
+/// subdivided by [`REFINE_DIV`] (the same for every psi row). Maps y to the continuous node
+/// coordinate (node n at coordinate n), piecewise linearly; allocation-free.
+#[derive(Debug, Clone)]
+struct LateralAxis {
+    grid: TableGrid,
+    /// Per grid cell: its first node, and its subdivisions (1 or [`REFINE_DIV`]).
+    first: Vec<usize>,
+    div: Vec<usize>,
+    /// y of every node, m.
+    ys: Vec<f64>,
+}
+
+impl LateralAxis {
+    fn new(grid: TableGrid, div: Vec<usize>) -> Self {
+        let mut first = Vec::with_capacity(div.len());
+        let mut ys = Vec::new();
+        for (i, &d) in div.iter().enumerate() {
+            first.push(ys.len());
+            for k in 0..d {
+                ys.push(Self::y_of(&grid, i, k, d));
+            }
+        }
+        ys.push(Self::y_of(&grid, grid.ny - 1, 0, 1));
+        LateralAxis {
+            grid,
+            first,
+            div,
+            ys,
+        }
+    }
+
+    /// y of subdivision k of `d` in grid cell i (k = 0: the grid's node i, to the bit).
+    fn y_of(grid: &TableGrid, i: usize, k: usize, d: usize) -> f64 {
+        let f = i as f64 + k as f64 / d as f64;
+        grid.y_min + (grid.y_max - grid.y_min) * f / (grid.ny - 1) as f64
+    }
+
+    fn len(&self) -> usize {
+        self.ys.len()
+    }
+
+    /// Node coordinate of y (not clamped; beyond the grid, linear in the edge cell's step).
+    fn coordinate(&self, y: f64) -> f64 {
+        let g = &self.grid;
+        let f = (y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64;
+        if !f.is_finite() {
+            return f;
+        }
+        let i = (f.max(0.0) as usize).min(g.ny - 2);
+        self.first[i] as f64 + (f - i as f64) * self.div[i] as f64
+    }
+
+    /// d(coordinate)/dy in the cell of node n, 1/m.
+    fn scale(&self, n: usize) -> f64 {
+        1.0 / (self.ys[n + 1] - self.ys[n])
+    }
+}
+
+/// Cell and weights of the bilinear lookup at (y, psi), clamped to the grid: the four nodes
+/// (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1) as indices into the node-major arrays and
+/// their weights, and the fractions (ty, tp) of the cell.
+fn cell(axis: &LateralAxis, y: f64, psi: f64) -> ([usize; 4], [f64; 4], [f64; 2]) {
+    let g = &axis.grid;
+    let ny = axis.len();
+    let fy = axis.coordinate(y).clamp(0.0, (ny - 1) as f64);
+    let fp = ((psi - g.psi_min) / (g.psi_max - g.psi_min) * (g.npsi - 1) as f64)
+        .clamp(0.0, (g.npsi - 1) as f64);
+    let fy = if fy.is_finite() { fy } else { 0.0 };
+    let fp = if fp.is_finite() { fp } else { 0.0 };
+    let i = (fy as usize).min(ny - 2);
+    let j = (fp as usize).min(g.npsi - 2);
+    let (ty, tp) = (fy - i as f64, fp - j as f64);
+    (
+        [
+            j * ny + i,
+            j * ny + i + 1,
+            (j + 1) * ny + i,
+            (j + 1) * ny + i + 1,
+        ],
+        [
+            (1.0 - tp) * (1.0 - ty),
+            (1.0 - tp) * ty,
+            tp * (1.0 - ty),
+            tp * ty,
+        ],
+        [ty, tp],
+    )
+}
+
+/// Whether a candidate point that can carry load (gap below [`REFINE_GAP`] at `a` or `b`, two
+/// neighbouring nodes of a psi row) moves along the wheel profile by more than
+/// [`REFINE_SLIDE`] between them.
+fn slides(a: &[f64; NF], b: &[f64; NF], rail: bool) -> bool {
+    let (a, b) = (unpack(a, rail), unpack(b, rail));
+    let moved = |p: &Candidate, q: &Candidate| {
+        p.gap < FAR
+            && q.gap < FAR
+            && p.gap.min(q.gap) < REFINE_GAP
+            && (p.scalars.wheel_lateral - q.scalars.wheel_lateral).abs() > REFINE_SLIDE
+    };
+    (0..NCAND).any(|k| {
+        moved(&a.right_candidates[k], &b.right_candidates[k])
+            || moved(&a.left_candidates[k], &b.left_candidates[k])
+    })
+}
+
 /// Geometry precomputed over a (y, psi) grid in roll equilibrium, with bilinear lookup.
+///
+/// The grid is refined in y where it is too coarse for the candidate points (module doc,
+/// "Candidate points"): a cell in which a candidate of either wheel that can carry load moves
+/// along the wheel profile by more than [`REFINE_SLIDE`] at some yaw of the grid is subdivided
+/// by [`REFINE_DIV`] for every yaw. There the point jumps (the rigid contact's
+/// tread -> root jump, a region's local minimum vanishing at a fold and its candidate moving to
+/// the region's border) or slides through the root fillet (about 5 mm of profile within 0.04 mm
+/// of lateral displacement on S1002/UIC60), and the bilinear blend of one 0.25 mm cell mixes two
+/// different contacts (the flange's contact angle with the root's gap, say): a force law in y
+/// the bodies do not have, steep and kinked where theirs is smooth, that drives the wheelset
+/// into a limit cycle against the rail. The real contact is smooth there on the scale of the
+/// elastic approach of the loaded wheel over the change of the contact slope across the
+/// fillet, 0.1-0.2 mm / (tan 1.2 - tan 0.3), 0.05-0.1 mm of y; the subdivided cells, 0.05 mm,
+/// resolve that. The lookup stays one cell search (the grid cell, then its
+/// subdivision): allocation-free and deterministic.
 #[derive(Debug, Clone)]
 pub struct GeometryTable {
-    grid: TableGrid,
+    axis: LateralAxis,
     surface: Surface,
     nodes: Vec<[f64; NF]>,
 }
 
 impl GeometryTable {
-    /// Builds the table (once, at start; a few seconds for the default grid).
+    /// Builds the table (once, at start; a few seconds for the default grid): the grid's nodes,
+    /// then the nodes of the subdivided cells (type doc).
     pub fn build(
         geometry: &ContactGeometry,
         surface: Surface,
@@ -1317,25 +1455,56 @@ impl GeometryTable {
         {
             return Err(GeometryError::Input(format!("table grid {grid:?}")));
         }
-        let mut nodes = Vec::with_capacity(grid.ny * grid.npsi);
+        let psi_at = |j: usize| {
+            grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64
+        };
+        let node = |y: f64, psi: f64| -> Result<[f64; NF], GeometryError> {
+            let c = geometry.solve(y, psi, Roll::Equilibrium, surface)?;
+            Ok(pack(&c, geometry.hertz_factors(&c)))
+        };
+        let mut coarse = Vec::with_capacity(grid.ny * grid.npsi);
         for j in 0..grid.npsi {
-            let psi =
-                grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64;
             for i in 0..grid.ny {
-                let y = grid.y_min + (grid.y_max - grid.y_min) * i as f64 / (grid.ny - 1) as f64;
-                let c = geometry.solve(y, psi, Roll::Equilibrium, surface)?;
-                nodes.push(pack(&c, geometry.hertz_factors(&c)));
+                coarse.push(node(LateralAxis::y_of(&grid, i, 0, 1), psi_at(j))?);
             }
         }
+        let rail = surface == Surface::Rail;
+        let div: Vec<usize> = (0..grid.ny - 1)
+            .map(|i| {
+                let refine = (0..grid.npsi)
+                    .any(|j| slides(&coarse[j * grid.ny + i], &coarse[j * grid.ny + i + 1], rail));
+                if refine { REFINE_DIV } else { 1 }
+            })
+            .collect();
+        let axis = LateralAxis::new(grid, div);
+        let mut nodes = Vec::with_capacity(axis.len() * grid.npsi);
+        for j in 0..grid.npsi {
+            for i in 0..grid.ny - 1 {
+                nodes.push(coarse[j * grid.ny + i]);
+                for k in 1..axis.div[i] {
+                    nodes.push(node(axis.ys[axis.first[i] + k], psi_at(j))?);
+                }
+            }
+            nodes.push(coarse[j * grid.ny + grid.ny - 1]);
+        }
         Ok(GeometryTable {
-            grid,
+            axis,
             surface,
             nodes,
         })
     }
 
     pub fn grid(&self) -> &TableGrid {
-        &self.grid
+        &self.axis.grid
+    }
+
+    /// Nodes in y (the grid's and the subdivisions', type doc) and in all.
+    pub fn lateral_nodes(&self) -> usize {
+        self.axis.len()
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
     }
 
     pub fn surface(&self) -> Surface {
@@ -1344,20 +1513,13 @@ impl GeometryTable {
 
     /// Bilinear interpolation at (y, psi), clamped to the grid. Allocation-free.
     pub fn lookup(&self, y: f64, psi: f64) -> TableEntry {
-        let g = &self.grid;
-        let fy =
-            ((y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64).clamp(0.0, (g.ny - 1) as f64);
-        let fp = ((psi - g.psi_min) / (g.psi_max - g.psi_min) * (g.npsi - 1) as f64)
-            .clamp(0.0, (g.npsi - 1) as f64);
-        let fy = if fy.is_finite() { fy } else { 0.0 };
-        let fp = if fp.is_finite() { fp } else { 0.0 };
-        let i = (fy as usize).min(g.ny - 2);
-        let j = (fp as usize).min(g.npsi - 2);
-        let (ty, tp) = (fy - i as f64, fp - j as f64);
-        let n00 = &self.nodes[j * g.ny + i];
-        let n10 = &self.nodes[j * g.ny + i + 1];
-        let n01 = &self.nodes[(j + 1) * g.ny + i];
-        let n11 = &self.nodes[(j + 1) * g.ny + i + 1];
+        let (c, _, [ty, tp]) = cell(&self.axis, y, psi);
+        let (n00, n10, n01, n11) = (
+            &self.nodes[c[0]],
+            &self.nodes[c[1]],
+            &self.nodes[c[2]],
+            &self.nodes[c[3]],
+        );
         let mut v = [0.0; NF];
         for k in 0..NF {
             v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
@@ -1373,26 +1535,26 @@ impl GeometryTable {
     /// (one lookup instead of five; equal to the differences up to rounding); otherwise the
     /// differences are formed from four more lookups, as before. Allocation-free.
     pub fn lookup_with_slopes(&self, y: f64, psi: f64, h: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
-        let g = &self.grid;
-        let sy = (g.ny - 1) as f64 / (g.y_max - g.y_min);
+        let g = &self.axis.grid;
+        let ny = self.axis.len();
         let sp = (g.npsi - 1) as f64 / (g.psi_max - g.psi_min);
-        let raw_y = |y: f64| (y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64;
         let raw_p = |p: f64| (p - g.psi_min) / (g.psi_max - g.psi_min) * (g.npsi - 1) as f64;
-        let fy = raw_y(y);
+        let fy = self.axis.coordinate(y);
         let fp = raw_p(psi);
         let inside = |f: f64, n: usize| f.is_finite() && f >= 0.0 && f <= (n - 1) as f64;
-        if inside(fy, g.ny) && inside(fp, g.npsi) {
-            let i = (fy as usize).min(g.ny - 2);
+        if inside(fy, ny) && inside(fp, g.npsi) {
+            let i = (fy as usize).min(ny - 2);
             let j = (fp as usize).min(g.npsi - 2);
-            let (yl, yh) = (raw_y(y - h), raw_y(y + h));
+            let (yl, yh) = (self.axis.coordinate(y - h), self.axis.coordinate(y + h));
             let (pl, ph) = (raw_p(psi - h), raw_p(psi + h));
             let in_cell = |lo: f64, hi: f64, k: usize| lo >= k as f64 && hi <= (k + 1) as f64;
             if in_cell(yl, yh, i) && in_cell(pl, ph, j) {
+                let sy = self.axis.scale(i);
                 let (ty, tp) = (fy - i as f64, fp - j as f64);
-                let n00 = &self.nodes[j * g.ny + i];
-                let n10 = &self.nodes[j * g.ny + i + 1];
-                let n01 = &self.nodes[(j + 1) * g.ny + i];
-                let n11 = &self.nodes[(j + 1) * g.ny + i + 1];
+                let n00 = &self.nodes[j * ny + i];
+                let n10 = &self.nodes[j * ny + i + 1];
+                let n01 = &self.nodes[(j + 1) * ny + i];
+                let n11 = &self.nodes[(j + 1) * ny + i + 1];
                 let mut v = [0.0; NF];
                 for k in 0..NF {
                     v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
@@ -1429,16 +1591,16 @@ impl GeometryTable {
 /// point, so every node has the same window of [`SECTION_HALF_WIDTH`] each way and the same
 /// lateral grid `y0`: the samples of neighbouring nodes describe the same lateral positions in
 /// their tangent planes and are blended bilinearly with the weights of
-/// [`GeometryTable::lookup`]. Where the primary point jumps between neighbouring nodes (the
-/// contact moves to another part of the profile: flange onset, the two crests of the centred
-/// conformal contact) the blend is a mixture of two different contacts and no interpolation
-/// holds, as for the table's scalars. Its error in smooth cells is stated in the test
+/// [`GeometryTable::lookup`], on its nodes (the subdivided cells too). Where the primary point
+/// jumps between neighbouring nodes (the contact moves to another part of the profile: flange
+/// onset, the two crests of the centred conformal contact) the blend is a mixture of two
+/// different contacts and no interpolation holds, as for the table's scalars. Its error in smooth cells is stated in the test
 /// `sections_table_interpolation_error_off_nodes`.
 ///
 /// The rolling-section radii of the rail (infinite) are not stored.
 #[derive(Debug, Clone)]
 pub struct SectionsTable {
-    grid: TableGrid,
+    axis: LateralAxis,
     surface: Surface,
     y0: [f64; SECTION_SAMPLES],
     /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller;
@@ -1463,7 +1625,8 @@ impl SectionsTable {
     /// cut at half the distance to the others in use) instead
     /// of the primary point's, for [`SectionsTable::lookup_candidate_into`].
     pub fn build_with(geometry: &ContactGeometry, table: &GeometryTable, candidates: bool) -> Self {
-        let grid = table.grid;
+        let grid = table.axis.grid;
+        let ny = table.axis.len();
         let surface = table.surface;
         let rail = surface == Surface::Rail;
         let arrays = if rail { 3 } else { 4 } + usize::from(candidates);
@@ -1473,8 +1636,8 @@ impl SectionsTable {
         let mut contact_angle = Vec::with_capacity(table.nodes.len() * slots);
         let mut y0 = [0.0; SECTION_SAMPLES];
         for (n, node) in table.nodes.iter().enumerate() {
-            let (i, j) = (n % grid.ny, n / grid.ny);
-            let y = grid.y_min + (grid.y_max - grid.y_min) * i as f64 / (grid.ny - 1) as f64;
+            let (i, j) = (n % ny, n / ny);
+            let y = table.axis.ys[i];
             let psi =
                 grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64;
             let e = unpack(node, rail);
@@ -1529,7 +1692,7 @@ impl SectionsTable {
             }
         }
         SectionsTable {
-            grid,
+            axis: table.axis.clone(),
             surface,
             y0,
             arrays,
@@ -1540,7 +1703,7 @@ impl SectionsTable {
     }
 
     pub fn grid(&self) -> &TableGrid {
-        &self.grid
+        &self.axis.grid
     }
 
     pub fn surface(&self) -> Surface {
@@ -1575,29 +1738,8 @@ impl SectionsTable {
     }
 
     fn lookup_slot_into(&self, side: Side, slot: usize, y: f64, psi: f64, out: &mut LocalSections) {
-        let g = &self.grid;
         // The cell and weights of GeometryTable::lookup.
-        let fy =
-            ((y - g.y_min) / (g.y_max - g.y_min) * (g.ny - 1) as f64).clamp(0.0, (g.ny - 1) as f64);
-        let fp = ((psi - g.psi_min) / (g.psi_max - g.psi_min) * (g.npsi - 1) as f64)
-            .clamp(0.0, (g.npsi - 1) as f64);
-        let fy = if fy.is_finite() { fy } else { 0.0 };
-        let fp = if fp.is_finite() { fp } else { 0.0 };
-        let i = (fy as usize).min(g.ny - 2);
-        let j = (fp as usize).min(g.npsi - 2);
-        let (ty, tp) = (fy - i as f64, fp - j as f64);
-        let nodes = [
-            j * g.ny + i,
-            j * g.ny + i + 1,
-            (j + 1) * g.ny + i,
-            (j + 1) * g.ny + i + 1,
-        ];
-        let w = [
-            (1.0 - tp) * (1.0 - ty),
-            (1.0 - tp) * ty,
-            tp * (1.0 - ty),
-            tp * ty,
-        ];
+        let (nodes, w, _) = cell(&self.axis, y, psi);
         let wheel = match side {
             Side::Right => 0,
             Side::Left => 1,
@@ -2054,27 +2196,48 @@ mod tests {
         for _ in 0..300 {
             let y = grid.y_min + (grid.y_max - grid.y_min) * next();
             let psi = grid.psi_min + (grid.psi_max - grid.psi_min) * next();
-            let hy = (grid.y_max - grid.y_min) / (grid.ny - 1) as f64;
             let hp = (grid.psi_max - grid.psi_min) / (grid.npsi - 1) as f64;
-            let y0 = grid.y_min + ((y - grid.y_min) / hy).floor() * hy;
+            // The interpolation cell: a subdivision where the table refines (its doc).
+            let i = (table.axis.coordinate(y) as usize).min(table.lateral_nodes() - 2);
+            let (y0, y1) = (table.axis.ys[i], table.axis.ys[i + 1]);
             let p0 = grid.psi_min + ((psi - grid.psi_min) / hp).floor() * hp;
-            let corners = [(y0, p0), (y0 + hy, p0), (y0, p0 + hp), (y0 + hy, p0 + hp)]
-                .map(|(a, b)| table.lookup(a, b));
+            let corners =
+                [(y0, p0), (y1, p0), (y0, p0 + hp), (y1, p0 + hp)].map(|(a, b)| table.lookup(a, b));
             let spread = |f: &dyn Fn(&TableEntry) -> f64| {
                 let v = corners.map(|c| f(&c));
                 v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
                     - v.iter().cloned().fold(f64::INFINITY, f64::min)
             };
-            if spread(&|c| c.right.contact_angle) > 0.02 || spread(&|c| c.left.contact_angle) > 0.02
+            // A jump of the contact angle; in a subdivided cell also a slide of the contact
+            // along the profile faster than the rate at which the table subdivides (a jump, or
+            // the contact held at a corner of the profile and then sliding).
+            let slide =
+                if table.axis.scale(i) * (grid.y_max - grid.y_min) > 1.5 * (grid.ny - 1) as f64 {
+                    REFINE_SLIDE / REFINE_DIV as f64
+                } else {
+                    f64::INFINITY
+                };
+            if spread(&|c| c.right.contact_angle) > 0.02
+                || spread(&|c| c.left.contact_angle) > 0.02
+                || (corners[1].right.wheel_lateral - corners[0].right.wheel_lateral).abs() > slide
+                || (corners[3].right.wheel_lateral - corners[2].right.wheel_lateral).abs() > slide
+                || (corners[1].left.wheel_lateral - corners[0].left.wheel_lateral).abs() > slide
+                || (corners[3].left.wheel_lateral - corners[2].left.wheel_lateral).abs() > slide
             {
+                jumps += 1;
+                continue;
+            }
+            let d = g
+                .solve(y, psi, Roll::Equilibrium, Surface::Rail)
+                .expect("direct");
+            // Two rigid contact points within TWO_POINT_GAP (the crests of the centred
+            // conformal contact): which is the primary is arbitrary.
+            if d.right.n_points == 2 || d.left.n_points == 2 {
                 jumps += 1;
                 continue;
             }
             smooth += 1;
             let t = table.lookup(y, psi);
-            let d = g
-                .solve(y, psi, Roll::Equilibrium, Surface::Rail)
-                .expect("direct");
             er = er.max((t.right.rolling_radius - d.right.primary().rolling_radius).abs());
             ed = ed.max((t.right.contact_angle - d.right.primary().contact_angle).abs());
             eh = eh.max((t.height - d.height).abs());
@@ -2111,7 +2274,7 @@ mod tests {
         let table = GeometryTable::build(&g, ROLLER1, grid).expect("table");
         let st = SectionsTable::build(&g, &table);
         // 2 wheels x 4 arrays x 161 samples x 8 bytes per node, plus 2 contact angles
-        let nodes = grid.ny * grid.npsi;
+        let nodes = table.node_count();
         assert_eq!(st.memory_bytes(), nodes * (2 * 4 * SECTION_SAMPLES + 2) * 8);
         eprintln!(
             "sections table: {nodes} nodes, {:.1} MB",

@@ -40,7 +40,7 @@ struct Curving {
 }
 
 fn curving(case: TrackCase) -> Curving {
-    // The quasi-elastic two-point contact (off by default until this file's last test passes).
+    // The quasi-elastic two-point contact.
     let o = TrackOptions {
         two_point: true,
         ..TrackOptions::for_rig(rig())
@@ -302,19 +302,16 @@ fn a_right_hand_curve_mirrors_the_left_hand_one() {
     );
 }
 
-/// Known gap of the plant (issue 4), narrowed: with one contact point per wheel the point jumps
-/// near the flange root between tread (contact angle ~0.13 rad), flange root (~0.3 rad) and
-/// flange (~1.2 rad), and a wheelset that runs there chatters against the outer rail with a
-/// period of a few tens of milliseconds (7 of the 15 cases swung by 1-16 kN in the
-/// instantaneous lateral balance). The quasi-elastic two-point contact (used by this file's runs,
-/// off by default in the plants' options until this test passes; `geometry`
-/// module doc, "Candidate points") makes 13 of the 15 steady; two still swing by more than 2 % of
-/// the wheel load: the one running at the slide through the root fillet to the flange (about
-/// 6.1 mm, by about 8 kN) and the one where the tread's local minimum vanishes (about 5.3 mm, by
-/// about 3 kN), the two limits the geometry module doc names. Steady curving keeps it within
-/// 2 % of the wheel load (the other cases do, to 1 kN).
+/// With one contact point per wheel the point jumps near the flange root between tread
+/// (contact angle ~0.13 rad), flange root (~0.3 rad) and flange (~1.2 rad), and a wheelset that
+/// runs there chatters against the outer rail with a period of a few tens of milliseconds (7 of
+/// the 15 cases swung by 1-16 kN in the instantaneous lateral balance). The quasi-elastic
+/// two-point contact (`geometry` module doc, "Candidate points") on the geometry table refined
+/// where a candidate slides or jumps (`GeometryTable`: case 1 runs at the slide through the
+/// root fillet, about 6.1 mm, case 13 where the tread's local minimum vanishes, about 5.3 mm;
+/// on the 0.25 mm grid alone they swung by about 8 and 3 kN) keeps every case steady: the
+/// instantaneous lateral residual within 2 % of the wheel load, and no wheel lifts.
 #[test]
-#[ignore = "known gap: two cases still chatter at the root-fillet slide and the tread fold (issue 4)"]
 fn flange_contact_is_steady_in_every_full_curve() {
     let unsteady: Vec<String> = all_cases()
         .iter()
