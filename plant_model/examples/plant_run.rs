@@ -11,8 +11,9 @@
 //! Arguments: model (`hertz`, `kp`, `ekp`), seconds (default 10), then any of the flags `coarse`
 //! (the benchmarks' coarse table grid: the step's cost does not depend on the grid, the build
 //! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact
-//! evaluation). It also prints the largest wheelset lateral displacement, yaw and left-wheel
-//! forces over the second half of the run.
+//! evaluation), `single` (one contact point per wheel instead of the default two-point
+//! contact, `RigOptions::two_point` off). It also prints the largest wheelset lateral
+//! displacement, yaw and left-wheel forces over the second half of the run.
 
 use rig_plant::contact::NormalModel;
 use rig_plant::contact::normal::Discretisation;
@@ -55,6 +56,7 @@ fn main() {
                 Discretisation::RealTime
             },
             exact_sections: flag("exact"),
+            two_point: !flag("single"),
             ..RigOptions::default()
         },
     )

@@ -68,7 +68,9 @@
 //! root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the region's
 //! border, a jump of its scalars while it may still carry part of the load; and the slide
 //! through the root fillet at 6.2 mm takes a few hundredths of a millimetre. The
-//! [`GeometryTable`] subdivides its cells there (its doc), so its interpolation resolves them.
+//! [`GeometryTable`] subdivides its cells there (its doc), so its interpolation resolves them;
+//! a fold's jump of the candidate then stays a step over one 0.05 mm cell (the tread's moves
+//! the lateral force of a 110 kN wheel by about 2.4 kN, `tests/two_point.rs`).
 
 // Negated comparisons are used on purpose: they reject NaN along with out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]

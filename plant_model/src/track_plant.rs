@@ -76,7 +76,7 @@ pub struct TrackOptions {
     pub discretisation: Discretisation,
     /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
     pub exact_sections: bool,
-    /// Quasi-elastic two-point contact (as [`crate::rig::RigOptions`]).
+    /// Quasi-elastic multi-point contact, default on (as [`crate::rig::RigOptions`]).
     pub two_point: bool,
 }
 
@@ -101,7 +101,7 @@ impl TrackOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
-            two_point: false,
+            two_point: true,
         }
     }
 }

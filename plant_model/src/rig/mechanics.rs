@@ -68,8 +68,8 @@
 //!   roll by about 1 mrad (I_x phi'' ~ 0.8 kN m, 1 kN of load transfer), 0.3-1 % of the 110 kN
 //!   wheel load. A negative N_i (a wheel lifting) is set to 0 and counted (the plant does not
 //!   model lift-off).
-//! * Two-point contact ([`Mechanics::two_point`], off by default in the plants' options until
-//!   every Table 6.1 curve runs steady with it, see `tests/track_curves.rs`): each wheel's
+//! * Two-point contact ([`Mechanics::two_point`], on by default in the plants' options; with
+//!   it every Table 6.1 curve runs steady, see `tests/track_curves.rs`): each wheel's
 //!   load N_i is carried by its candidate points k (`geometry` module doc, "Candidate points"),
 //!   each with its own contact angle, radii, position, beta, frame, creepages and creep law; the
 //!   fractions `N_ik / N_i` come from [`load_split`] (Hertz's law `N_k = E* kappa_k
@@ -920,8 +920,9 @@ pub struct ContactCore {
 
 impl ContactCore {
     /// The core on the sections of `table`'s nodes (built here, `geometry` must be the one the
-    /// table was built with: about 0.2 ms per node; 20.9 MB for the default grid on rollers,
-    /// 15.7 MB on rail).
+    /// table was built with: about 0.2 ms per node; 10.3 kB per node on rollers, 7.7 kB on
+    /// rail: 39.5 MB for the default grid on 1 m rollers, 3825 nodes with the table's
+    /// subdivided cells).
     pub fn new(
         geometry: &ContactGeometry,
         table: &GeometryTable,
@@ -932,8 +933,10 @@ impl ContactCore {
         Self::new_with(geometry, table, material, model, mu, false)
     }
 
-    /// As [`ContactCore::new`]; with `two_point` on the sections of both candidate points of
-    /// each wheel (for [`Mechanics::two_point`]; twice the memory and build time).
+    /// As [`ContactCore::new`]; with `two_point` on the sections of the [`NCAND`] candidate
+    /// points of each wheel and their windows (for [`Mechanics::two_point`]; 38.6 kB per node
+    /// on rollers, 30.9 kB on rail, about 150 MB for the default grid, and three times the
+    /// build time).
     pub fn new_with(
         geometry: &ContactGeometry,
         table: &GeometryTable,
