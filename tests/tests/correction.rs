@@ -416,22 +416,30 @@ fn case_5_no_partial_and_optimal_correction() {
 }
 
 /// Case 10 (456 mm cant deficiency) without correction, against Table 6.2's pattern. Known gap:
-/// the wheelset runs in hard flange contact on the outer wheel, where the plants' single-point
-/// contact chatters (`plant_model/tests/track_curves.rs`, `flange_contact_is_steady_in_every_full_curve`);
-/// the model's right lateral and both longitudinal deviations come out with the other sign.
+/// the wheelset runs in hard flange contact on the outer (right) wheel; with the plants'
+/// two-point contact it runs steady on the track (`plant_model/tests/track_curves.rs`,
+/// `flange_contact_is_steady_in_every_full_curve`), and the deviations are vertical -11.6 / +2.6 %,
+/// lateral -78.7 / +1.4 %, longitudinal -10.0 / -10.1 % (left / right; J 80.8 %; Table 6.2:
+/// 3.1 / -13.6, -8.1 / -80.7, 33.6 / 33.9 %). The lateral actuator controls the sum of the
+/// lateral forces only (section 6.4), and in hard flange contact the flange takes it: the
+/// outer wheel reaches its target, the inner one's creep force falls short. The longitudinal
+/// forces come out below their targets where Table 6.2 has them above: not explained yet.
 #[test]
-#[ignore = "known gap: single-point flange contact in case 10 (issue 4); Table 6.2's sign pattern is not reproduced"]
+#[ignore = "known gap: the outer lateral (+1.4 %) and both longitudinal (-10 %) deviations have the other sign than Table 6.2's"]
 fn case_10_no_correction() {
     let engine = case_engine(10);
     let none = correct(&engine, Method::None, &CorrectionOptions::default()).expect("none");
     check_no_correction(10, &none.after);
 }
 
+/// Known gap: on the two-point contact the methods run without alarms, but partial correction
+/// does not converge within its 20 iterations: the vertical and the outer lateral
+/// deviations are within 0.5 % from the second iteration, the inner lateral one falls from
+/// -78.7 % by about 1.5 points per iteration (-24.8 % after 20); the lateral factor moves the
+/// flange force, the inner wheel's creep force follows only slowly. Optimal correction had
+/// reached J 8.8 % at best after 54 plant runs (the run was stopped there).
 #[test]
-#[ignore = "fails: in case 10 the wheelset is in hard flange contact on the right and the rig \
-            plant's contact forces jump (a wheel unloading to 0 and the other to 250 kN within \
-            25 ms); a few per cent more lateral force trips the vertical-right tracking alarm, \
-            so neither method converges"]
+#[ignore = "known gap: partial correction leaves the inner lateral deviation at -24.8 % after 20 iterations"]
 fn case_10_partial_and_optimal_correction() {
     check_case(10);
 }
