@@ -1422,7 +1422,8 @@ fn slides(a: &[f64; NF], b: &[f64; NF], rail: bool) -> bool {
 /// Geometry precomputed over a (y, psi) grid in roll equilibrium, with bilinear lookup.
 ///
 /// The grid is refined in y where it is too coarse for the candidate points (module doc,
-/// "Candidate points"): a cell in which a candidate of either wheel that can carry load moves
+/// "Candidate points"): a cell at least 2 mm off centre (where the candidates are split, as
+/// [`ContactGeometry::splits`]) in which a candidate of either wheel that can carry load moves
 /// along the wheel profile by more than [`REFINE_SLIDE`] at some yaw of the grid is subdivided
 /// by [`REFINE_DIV`] for every yaw. There the point jumps (the rigid contact's
 /// tread -> root jump, a region's local minimum vanishing at a fold and its candidate moving to
@@ -1473,8 +1474,19 @@ impl GeometryTable {
         let rail = surface == Surface::Rail;
         let div: Vec<usize> = (0..grid.ny - 1)
             .map(|i| {
-                let refine = (0..grid.npsi)
-                    .any(|j| slides(&coarse[j * grid.ny + i], &coarse[j * grid.ny + i + 1], rail));
+                // Within SPLIT_SWEEP_MIN of the centre the jumps are those between the two
+                // crests of the centred conformal contact, one point whose patches the normal
+                // problem finds (as for the splits).
+                let (ya, yb) = (
+                    LateralAxis::y_of(&grid, i, 0, 1),
+                    LateralAxis::y_of(&grid, i + 1, 0, 1),
+                );
+                let off_centre =
+                    ya.abs().min(yb.abs()) >= SPLIT_SWEEP_MIN - 1e-12 && ya * yb >= 0.0;
+                let refine = off_centre
+                    && (0..grid.npsi).any(|j| {
+                        slides(&coarse[j * grid.ny + i], &coarse[j * grid.ny + i + 1], rail)
+                    });
                 if refine { REFINE_DIV } else { 1 }
             })
             .collect();

@@ -853,9 +853,7 @@ mod tests {
     /// commands, contact core every 10 steps), Hertz and EKP at 30 and 10 m/s. Compared every
     /// step: the six contact forces, wheelset lateral displacement and yaw, actuator forces.
     /// Measured: 20 N (EKP, 30 m/s), 33 nm, 46 nrad, 2.3 N. Bounds: 0.2 % of mu N (85 N),
-    /// 0.15 um, 0.2 urad, 1e-4 of 85 kN (8.5 N). On the single-point path (two-point
-    /// contact off), for which the criteria were set; with the two-point contact the lateral
-    /// displacements differ by 0.26 um (Hertz, 30 m/s), above the bound.
+    /// 0.15 um, 0.2 urad, 1e-4 of 85 kN (8.5 N).
     #[test]
     fn substeps_agree_with_the_finer_criteria() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
@@ -873,7 +871,6 @@ mod tests {
                 RigOptions {
                     normal_model: Some(model),
                     grid,
-                    two_point: false,
                     ..RigOptions::default()
                 },
             )
