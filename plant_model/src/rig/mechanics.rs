@@ -921,7 +921,7 @@ pub struct ContactCore {
 impl ContactCore {
     /// The core on the sections of `table`'s nodes (built here, `geometry` must be the one the
     /// table was built with: about 0.2 ms per node; 10.3 kB per node on rollers, 7.7 kB on
-    /// rail: 39.5 MB for the default grid on 1 m rollers, 3825 nodes with the table's
+    /// rail: 37.4 MB for the default grid on 1 m rollers, 3625 nodes with the table's
     /// subdivided cells).
     pub fn new(
         geometry: &ContactGeometry,
@@ -935,7 +935,7 @@ impl ContactCore {
 
     /// As [`ContactCore::new`]; with `two_point` on the sections of the [`NCAND`] candidate
     /// points of each wheel and their windows (for [`Mechanics::two_point`]; 38.6 kB per node
-    /// on rollers, 30.9 kB on rail, about 150 MB for the default grid, and three times the
+    /// on rollers, 30.9 kB on rail, 130-140 MB for the default grid, and three times the
     /// build time).
     pub fn new_with(
         geometry: &ContactGeometry,
