@@ -2279,7 +2279,8 @@ mod tests {
     /// 2.1 % at most, p_max 0.47 % and 14 % (the largest EKP p_max errors sit where EKP switches
     /// its width case or correction near a conformal zone, and the old path shows them too:
     /// 15 %); Hertz area and p_max 0.1 % and 0.42 %. The bounds below keep 2-4x margin. The
-    /// table takes 2 x 4 x 161 doubles per node: 20.9 MB for the default grid.
+    /// table takes 2 x 4 x 161 doubles per node: 37.4 MB for the default grid (3625 nodes with
+    /// the subdivided cells).
     #[test]
     fn sections_table_interpolation_error_off_nodes() {
         use crate::contact::{MAX_PATCHES, Material, NormalModel, Patch, solve_normal};
