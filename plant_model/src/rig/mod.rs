@@ -139,9 +139,10 @@ pub struct RigOptions {
     /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
     /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
     pub exact_sections: bool,
-    /// Quasi-elastic two-point contact: each wheel's load split between a tread-side and a
-    /// flange-side candidate point by elastic compatibility (`rig::mechanics` module doc;
-    /// `geometry` module doc, "Two candidate points"); off: all on the rigid contact point.
+    /// Quasi-elastic multi-point contact (default on): each wheel's load split between its
+    /// candidate points by elastic compatibility (`rig::mechanics` module doc; `geometry`
+    /// module doc, "Candidate points"); off: all on the rigid contact point, which jumps near
+    /// the flange root (the wheelset then chatters in flange contact).
     pub two_point: bool,
     /// Sensor models and the noise seed.
     pub sensors: SensorModels,
@@ -158,7 +159,7 @@ impl Default for RigOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
-            two_point: false,
+            two_point: true,
             sensors: SensorModels::exact(),
             seed: 0,
         }
