@@ -551,29 +551,47 @@ fn element_shape() -> ([f64; ELEMENTS], f64) {
     (shape, sum)
 }
 
-/// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2]
-/// (antiderivative x asinh(y/|x|) + y asinh(x/|y|), odd in x and in y).
+/// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2] (x1 < x2,
+/// y1 < y2). With the antiderivative `x asinh(y/|x|) + y asinh(x/|y|)` the four corners pair up
+/// into differences of asinh along each edge,
+/// `[x (asinh(y2/|x|) - asinh(y1/|x|))]_x1^x2 + [y (asinh(x2/|y|) - asinh(x1/|y|))]_y1^y2`,
+/// and each difference is one logarithm ([`asinh_difference`]): four instead of eight.
 fn rect_inverse_r(x1: f64, x2: f64, y1: f64, y2: f64) -> f64 {
-    /// `|u| asinh(|v|/|u|)` from the shared `r = sqrt(u^2 + v^2)`:
-    /// `asinh(t) = ln_1p(t + t^2 / (1 + sqrt(1 + t^2)))`, without cancellation.
-    #[inline]
-    fn term(au: f64, av: f64, r: f64) -> f64 {
-        if au == 0.0 {
-            0.0
-        } else {
-            au * ((av + av * av / (r + au)) / au).ln_1p()
-        }
+    let r11 = (x1 * x1 + y1 * y1).sqrt();
+    let r12 = (x1 * x1 + y2 * y2).sqrt();
+    let r21 = (x2 * x2 + y1 * y1).sqrt();
+    let r22 = (x2 * x2 + y2 * y2).sqrt();
+    x2 * asinh_difference(y1, y2, x2.abs(), r21, r22)
+        - x1 * asinh_difference(y1, y2, x1.abs(), r11, r12)
+        + y2 * asinh_difference(x1, x2, y2.abs(), r12, r22)
+        - y1 * asinh_difference(x1, x2, y1.abs(), r11, r21)
+}
+
+/// `asinh(b/u) - asinh(a/u)` for a < b, u = |c| >= 0, with `ra = sqrt(u^2 + a^2)`,
+/// `rb = sqrt(u^2 + b^2)`; 0 for u = 0 (where its factor in [`rect_inverse_r`] is 0). One
+/// logarithm, without cancellation: `asinh(t/u) = ln((t + r)/u)`; on one side of 0 (reflected
+/// to a >= 0, asinh being odd) the ratio `(b + rb)/(a + ra)` is `1 + (b - a)(1 + (a + b)/(ra +
+/// rb))/(a + ra)`; across 0 the difference is the sum `ln((b + rb)/u) + ln((|a| + ra)/u)`, the
+/// logarithm of the product `(1 + s_b)(1 + s_a)` with `s_t = (t + t^2/(r + u))/u`; both by
+/// `ln_1p`.
+#[inline]
+fn asinh_difference(a: f64, b: f64, u: f64, ra: f64, rb: f64) -> f64 {
+    if u == 0.0 {
+        return 0.0;
     }
-    fn phi(x: f64, y: f64) -> f64 {
-        let (ax, ay) = (x.abs(), y.abs());
-        if ax == 0.0 || ay == 0.0 {
-            return 0.0;
-        }
-        let r = (x * x + y * y).sqrt();
-        let s = term(ax, ay, r) + term(ay, ax, r);
-        if (x < 0.0) == (y < 0.0) { s } else { -s }
+    if a < 0.0 && b > 0.0 {
+        // (t + r)/u = 1 + s with s = (t + t^2/(r + u))/u, for t = b and t = |a|
+        let sb = (b + b * b / (rb + u)) / u;
+        let sa = (a * a / (ra + u) - a) / u;
+        return (sa + sb + sa * sb).ln_1p();
     }
-    phi(x2, y2) - phi(x1, y2) - phi(x2, y1) + phi(x1, y1)
+    // reflected to 0 <= lo < hi
+    let (lo, hi, r_lo, r_hi) = if a >= 0.0 {
+        (a, b, ra, rb)
+    } else {
+        (-b, -a, rb, ra)
+    };
+    ((hi - lo) * (1.0 + (lo + hi) / (r_lo + r_hi)) / (lo + r_lo)).ln_1p()
 }
 
 /// The KP relation between the approach at the reference point and p0 (Kik and Piotrowski, the
@@ -825,6 +843,79 @@ mod tests {
     /// three penetrations carrying N: from guesses below, between and above them the search
     /// returns the smallest one; a force jumping upward across N gives the upper side of the
     /// jump; and the last call is at the returned penetration.
+    /// The exact integral of 1/r over a strip's rectangle by its eight corner terms (the
+    /// antiderivative at each corner, each asinh by its own `ln_1p`): the reference of
+    /// `rect_inverse_r_pairs_the_corners_into_four_logarithms`.
+    /// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2]
+    /// (antiderivative x asinh(y/|x|) + y asinh(x/|y|), odd in x and in y).
+    fn rect_inverse_r_by_corners(x1: f64, x2: f64, y1: f64, y2: f64) -> f64 {
+        /// `|u| asinh(|v|/|u|)` from the shared `r = sqrt(u^2 + v^2)`:
+        /// `asinh(t) = ln_1p(t + t^2 / (1 + sqrt(1 + t^2)))`, without cancellation.
+        #[inline]
+        fn term(au: f64, av: f64, r: f64) -> f64 {
+            if au == 0.0 {
+                0.0
+            } else {
+                au * ((av + av * av / (r + au)) / au).ln_1p()
+            }
+        }
+        fn phi(x: f64, y: f64) -> f64 {
+            let (ax, ay) = (x.abs(), y.abs());
+            if ax == 0.0 || ay == 0.0 {
+                return 0.0;
+            }
+            let r = (x * x + y * y).sqrt();
+            let s = term(ax, ay, r) + term(ay, ax, r);
+            if (x < 0.0) == (y < 0.0) { s } else { -s }
+        }
+        phi(x2, y2) - phi(x1, y2) - phi(x2, y1) + phi(x1, y1)
+    }
+
+    /// [`rect_inverse_r`] (four logarithms) against the eight corner terms, on rectangles as
+    /// the strips make them about their reference point (the point inside, on an edge or a
+    /// corner, beside and far outside, thin and wide), and against a midpoint quadrature away
+    /// from the singularity: within 1e-13 relative.
+    #[test]
+    fn rect_inverse_r_pairs_the_corners_into_four_logarithms() {
+        let mut checked = 0;
+        let xs = [-3e-3, -1e-3, -2.5e-4, -1e-6, 0.0, 1e-7, 2e-4, 1e-3, 4e-3];
+        let ys = [-5e-3, -2e-4, -1e-5, 0.0, 3e-6, 1e-4, 2e-3, 6e-3];
+        for &x1 in &xs {
+            for &x2 in &xs {
+                for &y1 in &ys {
+                    for &y2 in &ys {
+                        if !(x1 < x2 && y1 < y2) {
+                            continue;
+                        }
+                        let new = rect_inverse_r(x1, x2, y1, y2);
+                        let old = rect_inverse_r_by_corners(x1, x2, y1, y2);
+                        assert!(old > 0.0);
+                        assert!(
+                            (new / old - 1.0).abs() <= 1e-13,
+                            "[{x1}, {x2}] x [{y1}, {y2}]: {new} against {old}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 500, "{checked}");
+        // a rectangle beside the singularity by quadrature
+        let (x1, x2, y1, y2) = (1e-3, 3e-3, -2e-3, 1e-3);
+        let m = 400;
+        let (hx, hy) = ((x2 - x1) / m as f64, (y2 - y1) / m as f64);
+        let mut q = 0.0;
+        for i in 0..m {
+            for j in 0..m {
+                let x = x1 + (i as f64 + 0.5) * hx;
+                let y = y1 + (j as f64 + 0.5) * hy;
+                q += hx * hy / x.hypot(y);
+            }
+        }
+        let exact = rect_inverse_r(x1, x2, y1, y2);
+        assert!((q / exact - 1.0).abs() < 1e-5, "{q} against {exact}");
+    }
+
     #[test]
     fn find_penetration_returns_the_smallest_penetration_carrying_the_force() {
         let d_s: f64 = 60.0e-6;
