@@ -535,4 +535,117 @@ mod tests {
         assert!((top / flank - 2f64.powf(1.5)).abs() < 1e-12);
         assert!(compressed_curvature(0.0, 2.0) < 0.0);
     }
+
+    /// The smallest penetration carrying `target` by a fine march (steps of 1 %) from `lo0`
+    /// (where the force must lie below the target), refined by bisection: the reference of
+    /// `find_penetration_finds_the_smallest_root_on_s1002_uic60`.
+    fn smallest_root_by_fine_march(
+        target: f64,
+        lo0: f64,
+        mut force: impl FnMut(f64) -> f64,
+    ) -> f64 {
+        let mut lo = lo0;
+        assert!(force(lo) < target, "the fine march starts below the target");
+        let mut hi;
+        loop {
+            hi = lo * 1.01;
+            if force(hi) >= target {
+                break;
+            }
+            lo = hi;
+            assert!(lo < 0.02, "no root");
+        }
+        while hi / lo - 1.0 > 1e-9 {
+            let m = (lo * hi).sqrt();
+            if force(m) >= target { hi = m } else { lo = m }
+        }
+        hi
+    }
+
+    /// The penetration search of the EKP on the S1002 / UIC60 1:40 pair as the real-time plant
+    /// solves it (25 strips, the primary point's sections with the full window), on the rail
+    /// and on 1 m rollers, dy -1..5 mm, yaw 0 / 25 mrad, both wheels, 60 / 100 kN: against the
+    /// smallest root found by a fine march from half the returned penetration (steps of 1 %).
+    /// The EKP's force is not monotone in the penetration in these sections (its width case
+    /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
+    /// miss: a returned penetration above the fine march's root (one below it is a crossing the
+    /// fine march stepped over). Measured (208 cases): no miss, 5.08 force evaluations per
+    /// solve (the earlier search, which started from 0.85 of the power-law prediction at the
+    /// Hertzian guess: 1 miss, 6.01 evaluations). Bounds: the measured counts.
+    #[test]
+    fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
+        use super::super::normal::find_penetration;
+        use crate::geometry::{ContactGeometry, Roll, Side};
+        use crate::profile::{LoadOptions, Profile, ProfileSetup, standard};
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let w =
+            Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
+        let r =
+            Profile::load(&root.join(standard::UIC60_FILE), LoadOptions::default()).expect("rail");
+        let g = ContactGeometry::new(&w, &r, &ProfileSetup::default()).expect("geometry");
+        let m = Material::STEEL;
+        let strips = super::super::normal::REALTIME_STRIPS;
+        let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for k in 0..=12 {
+                let dy = -1e-3 + k as f64 * 0.5e-3;
+                for psi in [0.0, 0.025] {
+                    let c = g
+                        .solve(dy, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.sections_at(
+                            side,
+                            c.wheel(side).primary(),
+                            None,
+                            c.y,
+                            c.roll,
+                            c.height,
+                            c.psi,
+                            surface,
+                        );
+                        let yawed = Yawed::new(&s);
+                        for n in [60e3, 100e3] {
+                            let mut ivs = [Interval::default(); MAX_PATCHES];
+                            let mut sets = [StripSet::EMPTY; MAX_PATCHES];
+                            let mut p0 = [0.0; MAX_PATCHES];
+                            let mut count = 0usize;
+                            let mut force = |d: f64| {
+                                force_at(
+                                    &yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0, &mut count,
+                                )
+                                .expect("force")
+                            };
+                            let guess = hertz_guess(&s, n, &m);
+                            let mut calls = 0;
+                            let d = find_penetration(n, guess, |d| {
+                                calls += 1;
+                                Ok(force(d))
+                            })
+                            .expect("search");
+                            // N within the tolerance, or the upper side of a jump across it
+                            assert!(force(d) / n > 1.0 - 1e-5, "carries N");
+                            let d_ref = smallest_root_by_fine_march(n, 0.5 * d, &mut force);
+                            cases += 1;
+                            evals += calls;
+                            // a larger penetration than the smallest root (a smaller one is a
+                            // crossing that the fine march stepped over)
+                            if d / d_ref - 1.0 > 1e-4 {
+                                misses += 1;
+                                eprintln!(
+                                    "{surface:?} dy {dy:.1e} psi {psi} {side:?} {n} N: {d:.4e} m, \
+                                     smallest root {d_ref:.4e} m"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let per_solve = evals as f64 / cases as f64;
+        eprintln!("{cases} cases: {misses} off the smallest root, {per_solve:.2} evaluations");
+        assert_eq!(cases, 208);
+        assert_eq!(misses, 0, "{misses} of {cases} above the smallest root");
+        assert!(per_solve <= 5.1, "{per_solve} evaluations per solve");
+    }
 }

@@ -673,14 +673,17 @@ pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
 /// `force` need not be monotone (the EKP's corrections switch on and off with the approach, and
 /// its force can drop as delta grows), so the answer is defined as the smallest penetration
 /// carrying `target` (the bodies loaded from contact), to the resolution of the upward march:
-/// from the guess, a power-law (N ~ delta^{3/2}) prediction of the root is taken, the search
-/// starts at [`START`] times it (below it, halving while the force still reaches the target),
-/// and marches up with steps of at most [`STEP`] until the force reaches the target; the first
-/// crossing is then refined by a safeguarded secant on (ln delta, ln N) with bisection, keeping a
-/// lower end below and an upper end at or above the target. A crossing narrower than one march
-/// step may be stepped over. At an upward jump of the force across the target the upper side
-/// is returned (scaled afterwards). Returns the last delta evaluated, at which `force` was last
-/// called.
+/// the march starts at [`FIRST`] times the guess when the force there lies below the target and
+/// within reach of it (no more than 1/[`START`] below the power-law (N ~ delta^{3/2}) prediction
+/// of the root); otherwise it starts at [`START`] times that prediction, or at [`START_ABOVE`]
+/// times it where the force at the first point already reaches the target (halving while the
+/// force still reaches it). It marches up with steps of at most [`STEP`], each aimed at the
+/// root by the power law fitted through the last two points below the target (exponent 3/2
+/// until there are two), until the force reaches the target; the first crossing is then refined
+/// by a safeguarded secant on (ln delta, ln N) with bisection, keeping a lower end below and an
+/// upper end at or above the target. A crossing narrower than one march step may be stepped
+/// over. At an upward jump of the force across the target the upper side is returned (scaled
+/// afterwards). Returns the last delta evaluated, at which `force` was last called.
 pub(crate) fn find_penetration<F>(
     target: f64,
     delta_guess: f64,
@@ -689,13 +692,6 @@ pub(crate) fn find_penetration<F>(
 where
     F: FnMut(f64) -> Result<f64, ContactError>,
 {
-    /// Start of the march, as a fraction of the predicted root.
-    const START: f64 = 0.85;
-    /// Largest step ratio of the upward march.
-    const STEP: f64 = 1.12;
-    const REL_TOL: f64 = 1e-5;
-    const MAX_EVAL: usize = 80;
-    const DELTA_MAX: f64 = 0.02;
     let ln_t = target.ln();
     let mut evals = 0usize;
     let mut eval = |d: f64, evals: &mut usize| -> Result<f64, ContactError> {
@@ -711,26 +707,49 @@ where
     } else {
         1e-4
     };
-    // predicted root from the guess
-    let n_g = eval(guess, &mut evals)?;
-    let predicted = if n_g > 0.0 {
-        guess * (target / n_g).powf(2.0 / 3.0).clamp(0.05, 20.0)
-    } else {
-        guess * 4.0
-    };
-    // a start below the target
-    let mut d = (START * predicted).min(DELTA_MAX);
-    let mut n = eval(d, &mut evals)?;
-    while n >= target {
-        d *= 0.5;
-        n = eval(d, &mut evals)?;
+    // the first point, just below the guess
+    let d1 = FIRST * guess;
+    let n1 = eval(d1, &mut evals)?;
+    if converged(n1) {
+        return Ok(d1);
     }
-    let (mut lo, mut n_lo) = (d, n);
-    // march up to the first point carrying the target
+    // predicted root from it
+    let predicted = if n1 > 0.0 {
+        d1 * (target / n1).powf(2.0 / 3.0).clamp(0.05, 20.0)
+    } else {
+        d1 * 4.0
+    };
+    let (mut lo, mut n_lo) = if n1 < target && d1 >= START * predicted {
+        (d1, n1)
+    } else {
+        // a start below the target
+        let start = if n1 >= target { START_ABOVE } else { START };
+        let mut d = (start * predicted).min(DELTA_MAX);
+        let mut n = eval(d, &mut evals)?;
+        while n >= target {
+            d *= 0.5;
+            n = eval(d, &mut evals)?;
+        }
+        (d, n)
+    };
+    // march up to the first point carrying the target; the previous point below the target
+    // gives the local exponent of the power law
+    let mut prev: Option<(f64, f64)> = None;
     let (mut hi, mut n_hi);
     loop {
         let ratio = if n_lo > 0.0 {
-            (target / n_lo).powf(2.0 / 3.0)
+            let exponent = match prev {
+                Some((d0, n0)) if n0 > 0.0 => {
+                    let m = (n_lo / n0).ln() / (lo / d0).ln();
+                    if m.is_finite() {
+                        m.clamp(0.5, 4.0)
+                    } else {
+                        1.5
+                    }
+                }
+                _ => 1.5,
+            };
+            (target / n_lo).powf(1.0 / exponent)
         } else {
             4.0
         };
@@ -746,6 +765,7 @@ where
         if next >= DELTA_MAX {
             return Err(ContactError::NoConvergence(target));
         }
+        prev = Some((lo, n_lo));
         (lo, n_lo) = (next, n_next);
     }
     // refine the crossing in [lo, hi]
@@ -795,6 +815,23 @@ where
         }
     }
 }
+
+/// First evaluation of [`find_penetration`], as a fraction of the guess: with a guess near the
+/// root the force there lies below the target and one step of the march reaches it.
+const FIRST: f64 = 0.9;
+/// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
+const START: f64 = 0.85;
+/// Start of the march of [`find_penetration`] where the force at the first point already
+/// exceeds the target (the guess too deep: the sections are far from Hertzian), as a fraction
+/// of the predicted root.
+const START_ABOVE: f64 = 0.7;
+/// Largest step ratio of the upward march of [`find_penetration`].
+const STEP: f64 = 1.12;
+/// Relative tolerance of the force at the penetration [`find_penetration`] returns.
+const REL_TOL: f64 = 1e-5;
+const MAX_EVAL: usize = 80;
+/// Largest penetration [`find_penetration`] tries, m.
+const DELTA_MAX: f64 = 0.02;
 
 #[cfg(test)]
 mod tests {
