@@ -91,9 +91,21 @@ impl Yawed {
     pub(crate) fn rail_rolling(&self, x: f64, y: f64) -> (f64, f64) {
         let y0 = x * self.sin + y * self.cos;
         let x0 = x * self.cos - y * self.sin;
-        let (zr, dzr) = self.z_rail.eval(y0);
-        let (h, dh) = arc_height(radius_at(&self.sec.r_roller, self.sec.rail, y0), x0);
+        // z_r and R_cr are sampled at the same y0: one interval search serves both
+        let k = self.z_rail.index(y0);
+        let (zr, dzr) = self.z_rail.eval_at(k, y0);
+        let (h, dh) = arc_height(self.roller_radius_at(k, y0), x0);
         (zr + h, dzr * self.sin + dh * self.cos)
+    }
+
+    /// R_cr at y0 in the interval k of the samples (infinite on the rail).
+    #[inline]
+    fn roller_radius_at(&self, k: usize, y0: f64) -> f64 {
+        if self.sec.rail {
+            f64::INFINITY
+        } else {
+            self.sec.r_roller.linear_at(k, y0)
+        }
     }
 
     /// Trailing and leading edges of the strip at y for interpenetration g: the two solutions of
@@ -106,8 +118,9 @@ impl Yawed {
         let rcw = self.sec.r_wheel.linear(y);
         let (r0, slope) = self.rail_rolling(0.0, y);
         let y0 = y * self.cos;
-        let rcr = radius_at(&self.sec.r_roller, self.sec.rail, y0);
-        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second(y0) * self.sin * self.sin;
+        let k0 = self.z_rail.index(y0);
+        let rcr = self.roller_radius_at(k0, y0);
+        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second_at(k0, y0) * self.sin * self.sin;
         if rcr.is_finite() {
             curv += 0.5 * self.cos * self.cos / rcr;
         }

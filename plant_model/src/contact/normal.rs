@@ -306,7 +306,13 @@ impl Curve {
     /// Value and first derivative at t (linear extrapolation outside the samples).
     #[inline]
     pub fn eval(&self, t: f64) -> (f64, f64) {
-        let k = self.index(t);
+        self.eval_at(self.index(t), t)
+    }
+
+    /// [`Curve::eval`] with the interval k = [`Curve::index`]`(t)` already found (of this curve
+    /// or of one sampled at the same y).
+    #[inline]
+    pub fn eval_at(&self, k: usize, t: f64) -> (f64, f64) {
         let h = self.y[k + 1] - self.y[k];
         let s = (t - self.y[k]) / h;
         if !(0.0..=1.0).contains(&s) {
@@ -343,7 +349,12 @@ impl Curve {
     /// Second derivative at t (linear interpolation of the sampled three-point values).
     #[inline]
     pub fn second(&self, t: f64) -> f64 {
-        let k = self.index(t);
+        self.second_at(self.index(t), t)
+    }
+
+    /// [`Curve::second`] with the interval k = [`Curve::index`]`(t)` already found.
+    #[inline]
+    pub fn second_at(&self, k: usize, t: f64) -> f64 {
         let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
         self.d2[k] * (1.0 - s) + self.d2[k + 1] * s
     }
@@ -351,7 +362,12 @@ impl Curve {
     /// Linear interpolation (for radii).
     #[inline]
     pub fn linear(&self, t: f64) -> f64 {
-        let k = self.index(t);
+        self.linear_at(self.index(t), t)
+    }
+
+    /// [`Curve::linear`] with the interval k = [`Curve::index`]`(t)` already found.
+    #[inline]
+    pub fn linear_at(&self, k: usize, t: f64) -> f64 {
         let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
         self.v[k] * (1.0 - s) + self.v[k + 1] * s
     }
