@@ -328,7 +328,13 @@ impl Curve {
     /// Value and first derivative at t (linear extrapolation outside the samples).
     #[inline]
     pub fn eval(&self, t: f64) -> (f64, f64) {
-        let k = self.index(t);
+        self.eval_at(self.index(t), t)
+    }
+
+    /// [`Curve::eval`] with the interval k = [`Curve::index`]`(t)` already found (of this curve
+    /// or of one sampled at the same y).
+    #[inline]
+    pub fn eval_at(&self, k: usize, t: f64) -> (f64, f64) {
         let h = self.y[k + 1] - self.y[k];
         let s = (t - self.y[k]) / h;
         if !(0.0..=1.0).contains(&s) {
@@ -365,7 +371,12 @@ impl Curve {
     /// Second derivative at t (linear interpolation of the sampled three-point values).
     #[inline]
     pub fn second(&self, t: f64) -> f64 {
-        let k = self.index(t);
+        self.second_at(self.index(t), t)
+    }
+
+    /// [`Curve::second`] with the interval k = [`Curve::index`]`(t)` already found.
+    #[inline]
+    pub fn second_at(&self, k: usize, t: f64) -> f64 {
         let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
         self.d2[k] * (1.0 - s) + self.d2[k + 1] * s
     }
@@ -373,7 +384,12 @@ impl Curve {
     /// Linear interpolation (for radii).
     #[inline]
     pub fn linear(&self, t: f64) -> f64 {
-        let k = self.index(t);
+        self.linear_at(self.index(t), t)
+    }
+
+    /// [`Curve::linear`] with the interval k = [`Curve::index`]`(t)` already found.
+    #[inline]
+    pub fn linear_at(&self, k: usize, t: f64) -> f64 {
         let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
         self.v[k] * (1.0 - s) + self.v[k + 1] * s
     }
@@ -574,29 +590,47 @@ fn element_shape() -> ([f64; ELEMENTS], f64) {
     (shape, sum)
 }
 
-/// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2]
-/// (antiderivative x asinh(y/|x|) + y asinh(x/|y|), odd in x and in y).
+/// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2] (x1 < x2,
+/// y1 < y2). With the antiderivative `x asinh(y/|x|) + y asinh(x/|y|)` the four corners pair up
+/// into differences of asinh along each edge,
+/// `[x (asinh(y2/|x|) - asinh(y1/|x|))]_x1^x2 + [y (asinh(x2/|y|) - asinh(x1/|y|))]_y1^y2`,
+/// and each difference is one logarithm ([`asinh_difference`]): four instead of eight.
 fn rect_inverse_r(x1: f64, x2: f64, y1: f64, y2: f64) -> f64 {
-    /// `|u| asinh(|v|/|u|)` from the shared `r = sqrt(u^2 + v^2)`:
-    /// `asinh(t) = ln_1p(t + t^2 / (1 + sqrt(1 + t^2)))`, without cancellation.
-    #[inline]
-    fn term(au: f64, av: f64, r: f64) -> f64 {
-        if au == 0.0 {
-            0.0
-        } else {
-            au * ((av + av * av / (r + au)) / au).ln_1p()
-        }
+    let r11 = (x1 * x1 + y1 * y1).sqrt();
+    let r12 = (x1 * x1 + y2 * y2).sqrt();
+    let r21 = (x2 * x2 + y1 * y1).sqrt();
+    let r22 = (x2 * x2 + y2 * y2).sqrt();
+    x2 * asinh_difference(y1, y2, x2.abs(), r21, r22)
+        - x1 * asinh_difference(y1, y2, x1.abs(), r11, r12)
+        + y2 * asinh_difference(x1, x2, y2.abs(), r12, r22)
+        - y1 * asinh_difference(x1, x2, y1.abs(), r11, r21)
+}
+
+/// `asinh(b/u) - asinh(a/u)` for a < b, u = |c| >= 0, with `ra = sqrt(u^2 + a^2)`,
+/// `rb = sqrt(u^2 + b^2)`; 0 for u = 0 (where its factor in [`rect_inverse_r`] is 0). One
+/// logarithm, without cancellation: `asinh(t/u) = ln((t + r)/u)`; on one side of 0 (reflected
+/// to a >= 0, asinh being odd) the ratio `(b + rb)/(a + ra)` is `1 + (b - a)(1 + (a + b)/(ra +
+/// rb))/(a + ra)`; across 0 the difference is the sum `ln((b + rb)/u) + ln((|a| + ra)/u)`, the
+/// logarithm of the product `(1 + s_b)(1 + s_a)` with `s_t = (t + t^2/(r + u))/u`; both by
+/// `ln_1p`.
+#[inline]
+fn asinh_difference(a: f64, b: f64, u: f64, ra: f64, rb: f64) -> f64 {
+    if u == 0.0 {
+        return 0.0;
     }
-    fn phi(x: f64, y: f64) -> f64 {
-        let (ax, ay) = (x.abs(), y.abs());
-        if ax == 0.0 || ay == 0.0 {
-            return 0.0;
-        }
-        let r = (x * x + y * y).sqrt();
-        let s = term(ax, ay, r) + term(ay, ax, r);
-        if (x < 0.0) == (y < 0.0) { s } else { -s }
+    if a < 0.0 && b > 0.0 {
+        // (t + r)/u = 1 + s with s = (t + t^2/(r + u))/u, for t = b and t = |a|
+        let sb = (b + b * b / (rb + u)) / u;
+        let sa = (a * a / (ra + u) - a) / u;
+        return (sa + sb + sa * sb).ln_1p();
     }
-    phi(x2, y2) - phi(x1, y2) - phi(x2, y1) + phi(x1, y1)
+    // reflected to 0 <= lo < hi
+    let (lo, hi, r_lo, r_hi) = if a >= 0.0 {
+        (a, b, ra, rb)
+    } else {
+        (-b, -a, rb, ra)
+    };
+    ((hi - lo) * (1.0 + (lo + hi) / (r_lo + r_hi)) / (lo + r_lo)).ln_1p()
 }
 
 /// The KP relation between the approach at the reference point and p0 (Kik and Piotrowski, the
@@ -678,14 +712,17 @@ pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
 /// `force` need not be monotone (the EKP's corrections switch on and off with the approach, and
 /// its force can drop as delta grows), so the answer is defined as the smallest penetration
 /// carrying `target` (the bodies loaded from contact), to the resolution of the upward march:
-/// from the guess, a power-law (N ~ delta^{3/2}) prediction of the root is taken, the search
-/// starts at [`START`] times it (below it, halving while the force still reaches the target),
-/// and marches up with steps of at most [`STEP`] until the force reaches the target; the first
-/// crossing is then refined by a safeguarded secant on (ln delta, ln N) with bisection, keeping a
-/// lower end below and an upper end at or above the target. A crossing narrower than one march
-/// step may be stepped over. At an upward jump of the force across the target the upper side
-/// is returned (scaled afterwards). Returns the last delta evaluated, at which `force` was last
-/// called.
+/// the march starts at [`FIRST`] times the guess when the force there lies below the target and
+/// within reach of it (no more than 1/[`START`] below the power-law (N ~ delta^{3/2}) prediction
+/// of the root); otherwise it starts at [`START`] times that prediction, or at [`START_ABOVE`]
+/// times it where the force at the first point already reaches the target (halving while the
+/// force still reaches it). It marches up with steps of at most [`STEP`], each aimed at the
+/// root by the power law fitted through the last two points below the target (exponent 3/2
+/// until there are two), until the force reaches the target; the first crossing is then refined
+/// by a safeguarded secant on (ln delta, ln N) with bisection, keeping a lower end below and an
+/// upper end at or above the target. A crossing narrower than one march step may be stepped
+/// over. At an upward jump of the force across the target the upper side is returned (scaled
+/// afterwards). Returns the last delta evaluated, at which `force` was last called.
 pub(crate) fn find_penetration<F>(
     target: f64,
     delta_guess: f64,
@@ -694,13 +731,6 @@ pub(crate) fn find_penetration<F>(
 where
     F: FnMut(f64) -> Result<f64, ContactError>,
 {
-    /// Start of the march, as a fraction of the predicted root.
-    const START: f64 = 0.85;
-    /// Largest step ratio of the upward march.
-    const STEP: f64 = 1.12;
-    const REL_TOL: f64 = 1e-5;
-    const MAX_EVAL: usize = 80;
-    const DELTA_MAX: f64 = 0.02;
     let ln_t = target.ln();
     let mut evals = 0usize;
     let mut eval = |d: f64, evals: &mut usize| -> Result<f64, ContactError> {
@@ -716,26 +746,49 @@ where
     } else {
         1e-4
     };
-    // predicted root from the guess
-    let n_g = eval(guess, &mut evals)?;
-    let predicted = if n_g > 0.0 {
-        guess * (target / n_g).powf(2.0 / 3.0).clamp(0.05, 20.0)
-    } else {
-        guess * 4.0
-    };
-    // a start below the target
-    let mut d = (START * predicted).min(DELTA_MAX);
-    let mut n = eval(d, &mut evals)?;
-    while n >= target {
-        d *= 0.5;
-        n = eval(d, &mut evals)?;
+    // the first point, just below the guess
+    let d1 = FIRST * guess;
+    let n1 = eval(d1, &mut evals)?;
+    if converged(n1) {
+        return Ok(d1);
     }
-    let (mut lo, mut n_lo) = (d, n);
-    // march up to the first point carrying the target
+    // predicted root from it
+    let predicted = if n1 > 0.0 {
+        d1 * (target / n1).powf(2.0 / 3.0).clamp(0.05, 20.0)
+    } else {
+        d1 * 4.0
+    };
+    let (mut lo, mut n_lo) = if n1 < target && d1 >= START * predicted {
+        (d1, n1)
+    } else {
+        // a start below the target
+        let start = if n1 >= target { START_ABOVE } else { START };
+        let mut d = (start * predicted).min(DELTA_MAX);
+        let mut n = eval(d, &mut evals)?;
+        while n >= target {
+            d *= 0.5;
+            n = eval(d, &mut evals)?;
+        }
+        (d, n)
+    };
+    // march up to the first point carrying the target; the previous point below the target
+    // gives the local exponent of the power law
+    let mut prev: Option<(f64, f64)> = None;
     let (mut hi, mut n_hi);
     loop {
         let ratio = if n_lo > 0.0 {
-            (target / n_lo).powf(2.0 / 3.0)
+            let exponent = match prev {
+                Some((d0, n0)) if n0 > 0.0 => {
+                    let m = (n_lo / n0).ln() / (lo / d0).ln();
+                    if m.is_finite() {
+                        m.clamp(0.5, 4.0)
+                    } else {
+                        1.5
+                    }
+                }
+                _ => 1.5,
+            };
+            (target / n_lo).powf(1.0 / exponent)
         } else {
             4.0
         };
@@ -751,6 +804,7 @@ where
         if next >= DELTA_MAX {
             return Err(ContactError::NoConvergence(target));
         }
+        prev = Some((lo, n_lo));
         (lo, n_lo) = (next, n_next);
     }
     // refine the crossing in [lo, hi]
@@ -801,6 +855,23 @@ where
     }
 }
 
+/// First evaluation of [`find_penetration`], as a fraction of the guess: with a guess near the
+/// root the force there lies below the target and one step of the march reaches it.
+const FIRST: f64 = 0.9;
+/// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
+const START: f64 = 0.85;
+/// Start of the march of [`find_penetration`] where the force at the first point already
+/// exceeds the target (the guess too deep: the sections are far from Hertzian), as a fraction
+/// of the predicted root.
+const START_ABOVE: f64 = 0.7;
+/// Largest step ratio of the upward march of [`find_penetration`].
+const STEP: f64 = 1.12;
+/// Relative tolerance of the force at the penetration [`find_penetration`] returns.
+const REL_TOL: f64 = 1e-5;
+const MAX_EVAL: usize = 80;
+/// Largest penetration [`find_penetration`] tries, m.
+const DELTA_MAX: f64 = 0.02;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -848,6 +919,79 @@ mod tests {
     /// three penetrations carrying N: from guesses below, between and above them the search
     /// returns the smallest one; a force jumping upward across N gives the upper side of the
     /// jump; and the last call is at the returned penetration.
+    /// The exact integral of 1/r over a strip's rectangle by its eight corner terms (the
+    /// antiderivative at each corner, each asinh by its own `ln_1p`): the reference of
+    /// `rect_inverse_r_pairs_the_corners_into_four_logarithms`.
+    /// Exact integral of 1/sqrt(x^2 + y^2) over the rectangle [x1, x2] x [y1, y2]
+    /// (antiderivative x asinh(y/|x|) + y asinh(x/|y|), odd in x and in y).
+    fn rect_inverse_r_by_corners(x1: f64, x2: f64, y1: f64, y2: f64) -> f64 {
+        /// `|u| asinh(|v|/|u|)` from the shared `r = sqrt(u^2 + v^2)`:
+        /// `asinh(t) = ln_1p(t + t^2 / (1 + sqrt(1 + t^2)))`, without cancellation.
+        #[inline]
+        fn term(au: f64, av: f64, r: f64) -> f64 {
+            if au == 0.0 {
+                0.0
+            } else {
+                au * ((av + av * av / (r + au)) / au).ln_1p()
+            }
+        }
+        fn phi(x: f64, y: f64) -> f64 {
+            let (ax, ay) = (x.abs(), y.abs());
+            if ax == 0.0 || ay == 0.0 {
+                return 0.0;
+            }
+            let r = (x * x + y * y).sqrt();
+            let s = term(ax, ay, r) + term(ay, ax, r);
+            if (x < 0.0) == (y < 0.0) { s } else { -s }
+        }
+        phi(x2, y2) - phi(x1, y2) - phi(x2, y1) + phi(x1, y1)
+    }
+
+    /// [`rect_inverse_r`] (four logarithms) against the eight corner terms, on rectangles as
+    /// the strips make them about their reference point (the point inside, on an edge or a
+    /// corner, beside and far outside, thin and wide), and against a midpoint quadrature away
+    /// from the singularity: within 1e-13 relative.
+    #[test]
+    fn rect_inverse_r_pairs_the_corners_into_four_logarithms() {
+        let mut checked = 0;
+        let xs = [-3e-3, -1e-3, -2.5e-4, -1e-6, 0.0, 1e-7, 2e-4, 1e-3, 4e-3];
+        let ys = [-5e-3, -2e-4, -1e-5, 0.0, 3e-6, 1e-4, 2e-3, 6e-3];
+        for &x1 in &xs {
+            for &x2 in &xs {
+                for &y1 in &ys {
+                    for &y2 in &ys {
+                        if !(x1 < x2 && y1 < y2) {
+                            continue;
+                        }
+                        let new = rect_inverse_r(x1, x2, y1, y2);
+                        let old = rect_inverse_r_by_corners(x1, x2, y1, y2);
+                        assert!(old > 0.0);
+                        assert!(
+                            (new / old - 1.0).abs() <= 1e-13,
+                            "[{x1}, {x2}] x [{y1}, {y2}]: {new} against {old}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 500, "{checked}");
+        // a rectangle beside the singularity by quadrature
+        let (x1, x2, y1, y2) = (1e-3, 3e-3, -2e-3, 1e-3);
+        let m = 400;
+        let (hx, hy) = ((x2 - x1) / m as f64, (y2 - y1) / m as f64);
+        let mut q = 0.0;
+        for i in 0..m {
+            for j in 0..m {
+                let x = x1 + (i as f64 + 0.5) * hx;
+                let y = y1 + (j as f64 + 0.5) * hy;
+                q += hx * hy / x.hypot(y);
+            }
+        }
+        let exact = rect_inverse_r(x1, x2, y1, y2);
+        assert!((q / exact - 1.0).abs() < 1e-5, "{q} against {exact}");
+    }
+
     #[test]
     fn find_penetration_returns_the_smallest_penetration_carrying_the_force() {
         let d_s: f64 = 60.0e-6;
