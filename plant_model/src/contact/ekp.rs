@@ -758,9 +758,13 @@ mod tests {
     /// The EKP's force is not monotone in the penetration in these sections (its width case
     /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
     /// miss: a returned penetration above the fine march's root (one below it is a crossing the
-    /// fine march stepped over). Measured (208 cases): no miss, 5.08 force evaluations per
-    /// solve (the earlier search, which started from 0.85 of the power-law prediction at the
-    /// Hertzian guess: 1 miss, 6.01 evaluations). Bounds: the measured counts.
+    /// fine march stepped over). Measured (208 cases): no miss, 5.49 force evaluations per
+    /// solve. With a march step of 12 % instead of 8 % it took 5.05, but one case (1 m roller,
+    /// dy 0.5 mm, 25 mrad, 100 kN, and its mirror) came out 5 % above its smallest root: there
+    /// the force crosses N at 8.91e-5 m, peaks 2 % above it and falls back below N between
+    /// 9.1e-5 and 9.4e-5 m, a crossing 2.3 % of delta wide inside one 12 % step. (The earlier
+    /// search, from 0.85 of the power-law prediction at the Hertzian guess: 1 miss, 6.01
+    /// evaluations.) Bounds: the measured counts.
     #[test]
     fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
         use super::super::normal::find_penetration;
@@ -835,6 +839,6 @@ mod tests {
         eprintln!("{cases} cases: {misses} off the smallest root, {per_solve:.2} evaluations");
         assert_eq!(cases, 208);
         assert_eq!(misses, 0, "{misses} of {cases} above the smallest root");
-        assert!(per_solve <= 5.1, "{per_solve} evaluations per solve");
+        assert!(per_solve <= 5.5, "{per_solve} evaluations per solve");
     }
 }

@@ -865,7 +865,7 @@ const START: f64 = 0.85;
 /// of the predicted root.
 const START_ABOVE: f64 = 0.7;
 /// Largest step ratio of the upward march of [`find_penetration`].
-const STEP: f64 = 1.12;
+const STEP: f64 = 1.08;
 /// Relative tolerance of the force at the penetration [`find_penetration`] returns.
 const REL_TOL: f64 = 1e-5;
 const MAX_EVAL: usize = 80;
