@@ -435,9 +435,13 @@ fn case_10_no_correction() {
 /// Known gap: on the two-point contact the methods run without alarms, but partial correction
 /// does not converge within its 20 iterations: the vertical and the outer lateral
 /// deviations are within 0.5 % from the second iteration, the inner lateral one falls from
-/// -78.7 % by about 1.5 points per iteration (-24.8 % after 20); the lateral factor moves the
-/// flange force, the inner wheel's creep force follows only slowly. Optimal correction had
-/// reached J 8.8 % at best after 54 plant runs (the run was stopped there).
+/// -78.7 % by about 1.5 points per iteration (-24.8 % after 20). Its drivers are the deviations
+/// of the sum and the difference of the two lateral forces (module doc of `correct`), each
+/// relative to the sum or difference of the targets: with the outer flange's large target they
+/// stay small while the inner wheel's own deviation is large, so the steps are small. Optimal
+/// correction reaches J 0.63 % in 12 plant runs (inner lateral +0.61 %, the rest within
+/// 0.1 %). The test also fails at its first step, the no-correction pattern of Table 6.2
+/// (`case_10_no_correction`).
 #[test]
 #[ignore = "known gap: partial correction leaves the inner lateral deviation at -24.8 % after 20 iterations"]
 fn case_10_partial_and_optimal_correction() {
