@@ -104,16 +104,9 @@ fn right_sections(rig: &Rig, dy: f64, psi: f64) -> LocalSections {
         .geometry
         .solve(dy, psi, Roll::Equilibrium, rig.surface)
         .expect("geometry");
-    rig.ctx.geometry.sections_at(
-        Side::Right,
-        c.right.primary(),
-        None,
-        c.y,
-        c.roll,
-        c.height,
-        c.psi,
-        rig.surface,
-    )
+    rig.ctx
+        .geometry
+        .primary_sections(&c, Side::Right, rig.surface)
 }
 
 /// The contact point of one wheel from the table's scalars.

@@ -912,6 +912,27 @@ impl ContactGeometry {
         self.sections_cut(side, p, &[other], 0.0, y, roll, height, psi, surface)
     }
 
+    /// [`ContactGeometry::sections_at`] of `side`'s primary point of a rigid contact `c` on
+    /// `surface`, with the full window (no second point): the sections the real-time path
+    /// uses. Allocation-free.
+    pub fn primary_sections(
+        &self,
+        c: &WheelsetContact,
+        side: Side,
+        surface: Surface,
+    ) -> LocalSections {
+        self.sections_at(
+            side,
+            c.wheel(side).primary(),
+            None,
+            c.y,
+            c.roll,
+            c.height,
+            c.psi,
+            surface,
+        )
+    }
+
     /// As [`ContactGeometry::sections_at`], the window cut at half the distance to each of
     /// `others` on its side, but not below `min_half` (m). Allocation-free.
     #[allow(clippy::too_many_arguments)]
@@ -1851,12 +1872,14 @@ impl SectionsTable {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::profile::{LoadOptions, standard};
     use std::path::PathBuf;
 
-    fn geometry() -> ContactGeometry {
+    /// The shipped S1002 wheel on the UIC60 rail with the default set-up (the contact core's
+    /// unit tests share it).
+    pub(crate) fn geometry() -> ContactGeometry {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let w =
             Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
@@ -2387,16 +2410,7 @@ mod tests {
             let d = g.solve(y, psi, Roll::Equilibrium, ROLLER1).expect("direct");
             let e = table.lookup(y, psi);
             for side in [Side::Right, Side::Left] {
-                let exact = g.sections_at(
-                    side,
-                    d.wheel(side).primary(),
-                    None,
-                    d.y,
-                    d.roll,
-                    d.height,
-                    d.psi,
-                    ROLLER1,
-                );
+                let exact = g.primary_sections(&d, side, ROLLER1);
                 let ws = if side == Side::Right {
                     &e.right
                 } else {

@@ -768,14 +768,8 @@ mod tests {
     #[test]
     fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
         use super::super::normal::find_penetration;
-        use crate::geometry::{ContactGeometry, Roll, Side};
-        use crate::profile::{LoadOptions, Profile, ProfileSetup, standard};
-        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let w =
-            Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
-        let r =
-            Profile::load(&root.join(standard::UIC60_FILE), LoadOptions::default()).expect("rail");
-        let g = ContactGeometry::new(&w, &r, &ProfileSetup::default()).expect("geometry");
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
         let m = Material::STEEL;
         let strips = super::super::normal::REALTIME_STRIPS;
         let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
@@ -787,16 +781,7 @@ mod tests {
                         .solve(dy, psi, Roll::Equilibrium, surface)
                         .expect("geometry");
                     for side in [Side::Right, Side::Left] {
-                        let s = g.sections_at(
-                            side,
-                            c.wheel(side).primary(),
-                            None,
-                            c.y,
-                            c.roll,
-                            c.height,
-                            c.psi,
-                            surface,
-                        );
+                        let s = g.primary_sections(&c, side, surface);
                         let yawed = Yawed::new(&s);
                         for n in [60e3, 100e3] {
                             let mut ivs = [Interval::default(); MAX_PATCHES];

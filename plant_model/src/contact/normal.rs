@@ -1294,15 +1294,9 @@ mod tests {
     #[test]
     fn realtime_discretisation_error_against_50x50() {
         use crate::fastsim::{FastsimParams, fastsim};
-        use crate::geometry::{ContactGeometry, Roll, Side};
+        use crate::geometry::{Roll, Side};
         use crate::kinematics::Creepage;
-        use crate::profile::{LoadOptions, Profile, ProfileSetup, standard};
-        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let w =
-            Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
-        let r =
-            Profile::load(&root.join(standard::UIC60_FILE), LoadOptions::default()).expect("rail");
-        let g = ContactGeometry::new(&w, &r, &ProfileSetup::default()).expect("geometry");
+        let g = crate::geometry::tests::geometry();
         let params = FastsimParams {
             young: Material::STEEL.youngs_modulus,
             poisson: Material::STEEL.poisson_ratio,
@@ -1342,16 +1336,7 @@ mod tests {
                         .solve(dy_mm * 1e-3, psi, Roll::Equilibrium, surface)
                         .expect("geometry");
                     for side in [Side::Right, Side::Left] {
-                        let s = g.sections_at(
-                            side,
-                            c.wheel(side).primary(),
-                            None,
-                            c.y,
-                            c.roll,
-                            c.height,
-                            c.psi,
-                            surface,
-                        );
+                        let s = g.primary_sections(&c, side, surface);
                         for n in [40e3, 80e3, 120e3] {
                             let Some(full) = run(&s, n, Some(Discretisation::Full)) else {
                                 continue;
@@ -1396,15 +1381,9 @@ mod tests {
     #[test]
     fn realtime_hertz_patch_error_against_50_strips() {
         use crate::fastsim::{FastsimParams, fastsim};
-        use crate::geometry::{ContactGeometry, Roll, Side};
+        use crate::geometry::{Roll, Side};
         use crate::kinematics::Creepage;
-        use crate::profile::{LoadOptions, Profile, ProfileSetup, standard};
-        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let w =
-            Profile::load(&root.join(standard::S1002_FILE), LoadOptions::default()).expect("wheel");
-        let r =
-            Profile::load(&root.join(standard::UIC60_FILE), LoadOptions::default()).expect("rail");
-        let g = ContactGeometry::new(&w, &r, &ProfileSetup::default()).expect("geometry");
+        let g = crate::geometry::tests::geometry();
         let params = FastsimParams {
             young: Material::STEEL.youngs_modulus,
             poisson: Material::STEEL.poisson_ratio,
@@ -1427,16 +1406,7 @@ mod tests {
                         .solve(dy_mm * 1e-3, psi, Roll::Equilibrium, surface)
                         .expect("geometry");
                     for side in [Side::Right, Side::Left] {
-                        let s = g.sections_at(
-                            side,
-                            c.wheel(side).primary(),
-                            None,
-                            c.y,
-                            c.roll,
-                            c.height,
-                            c.psi,
-                            surface,
-                        );
+                        let s = g.primary_sections(&c, side, surface);
                         for n in [40e3, 80e3, 120e3] {
                             let m = &Material::STEEL;
                             let kf = solve_normal_with(
