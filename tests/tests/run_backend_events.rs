@@ -154,7 +154,8 @@ fn a_watchdog_stop_is_an_alarm_in_the_summary() {
         time: 0.0,
         stale_from: 200,
     };
-    let opts = options(true, 3.0, None);
+    let dir = tempfile::tempdir().expect("tmp");
+    let opts = options(true, 3.0, Some(dir.path().join("run.mcap")));
     let summary = run(&rig, &test, &mut backend, "quiet", &opts).expect("run");
     assert_eq!(
         summary.stop_cause.as_deref(),
