@@ -644,26 +644,10 @@ pub fn solve_with_strips(
 mod tests {
     use super::*;
 
-    /// Sections with a wheel of rolling radius R_w, lateral sections `y^2 / (2 r_w)` and
+    /// Sections with a wheel of rolling radius 0.46 m, lateral sections `y^2 / (2 r_w)` and
     /// `y^2 / (2 r_r)` (rail, or a roller of radius s0), at yaw psi.
     fn sections(r_w_lat: f64, r_r_lat: f64, surface: Surface, psi: f64) -> LocalSections {
-        let mut s = LocalSections {
-            y0: [0.0; SECTION_SAMPLES],
-            z_wheel: [0.0; SECTION_SAMPLES],
-            z_rail: [0.0; SECTION_SAMPLES],
-            r_wheel: [0.46; SECTION_SAMPLES],
-            r_roller: [surface.nominal_radius(); SECTION_SAMPLES],
-            psi,
-            contact_angle: 0.0,
-            surface,
-        };
-        for k in 0..SECTION_SAMPLES {
-            let y = (k as f64 - 80.0) * 0.5e-3;
-            s.y0[k] = y;
-            s.z_wheel[k] = y * y / (2.0 * r_w_lat);
-            s.z_rail[k] = y * y / (2.0 * r_r_lat);
-        }
-        s
+        super::super::normal::tests::quadratic(r_w_lat, r_r_lat, surface, psi)
     }
 
     /// The dip of a yawed strip below its lateral section, against the parabola by hand: on the

@@ -873,7 +873,7 @@ const MAX_EVAL: usize = 80;
 const DELTA_MAX: f64 = 0.02;
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::contact::{Surface, hertz, kp};
 
@@ -882,7 +882,12 @@ mod tests {
     const EPS_KP: f64 = kp::EPSILON;
 
     /// Sections of two bodies with constant lateral radii (Hertzian), 161 samples at 0.5 mm.
-    fn quadratic(r_wheel_lat: f64, r_rail_lat: f64, surface: Surface, psi: f64) -> LocalSections {
+    pub(crate) fn quadratic(
+        r_wheel_lat: f64,
+        r_rail_lat: f64,
+        surface: Surface,
+        psi: f64,
+    ) -> LocalSections {
         let mut s = LocalSections {
             y0: [0.0; SECTION_SAMPLES],
             z_wheel: [0.0; SECTION_SAMPLES],
