@@ -16,7 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::SECTION_SAMPLES;
-use super::normal::{ContactError, Curve, Material, check_inputs, radius_at};
+use super::normal::{ContactError, Curve, Material, check_inputs};
 use super::{ELEMENTS, LocalSections, Patch, STRIPS, Surface};
 use std::f64::consts::PI;
 
@@ -48,13 +48,37 @@ pub const SECANT_HALF_WIDTH: f64 = 5.0e-3;
 /// through f at +-h about that point: `B = (f(y+h) + f(y-h) - 2 f(y)) / (2 h^2)` (an
 /// equivalent-ellipse fallback; the patch stays centred at O).
 pub fn curvatures(sections: &LocalSections) -> (f64, f64) {
-    let f = sum_section(sections);
-    let rw = Curve::new(&sections.y0, sections.r_wheel);
-    let rr = Curve::new(&sections.y0, sections.r_roller);
+    // At O only the samples about O are read: the interval of O, the radii's linear
+    // interpolation there and the three-point second derivatives at its ends, with the
+    // arithmetic of `Curve` (the same bits as its `linear` and `second`; test
+    // `curvatures_read_the_sections_as_the_curves_do`). The curve of the separation is built
+    // only for the fallback.
+    let y = &sections.y0;
+    let n = SECTION_SAMPLES;
+    let k = y
+        .partition_point(|&yy| yy <= 0.0)
+        .saturating_sub(1)
+        .min(n - 2);
+    let s = ((0.0 - y[k]) / (y[k + 1] - y[k])).clamp(0.0, 1.0);
+    let lin = |v: &[f64; SECTION_SAMPLES]| v[k] * (1.0 - s) + v[k + 1] * s;
     let rail = matches!(sections.surface, Surface::Rail);
-    let a = 0.5 * (1.0 / rw.linear(0.0) + 1.0 / radius_at(&rr, rail, 0.0));
-    let mut b = 0.5 * f.second(0.0);
+    let r_roller = if rail {
+        f64::INFINITY
+    } else {
+        lin(&sections.r_roller)
+    };
+    let a = 0.5 * (1.0 / lin(&sections.r_wheel) + 1.0 / r_roller);
+    let f_at = |j: usize| sections.z_wheel[j] + sections.z_rail[j];
+    let d2 = |j: usize| {
+        let j = j.clamp(1, n - 2);
+        let (h0, h1) = (y[j] - y[j - 1], y[j + 1] - y[j]);
+        let s0 = (f_at(j) - f_at(j - 1)) / h0;
+        let s1 = (f_at(j + 1) - f_at(j)) / h1;
+        2.0 * (s1 - s0) / (h0 + h1)
+    };
+    let mut b = 0.5 * (d2(k) * (1.0 - s) + d2(k + 1) * s);
     if b.is_nan() || b <= 0.0 {
+        let f = sum_section(sections);
         // Around the lowest sample of the separation within the secant's reach of O (O itself
         // when it is the lowest).
         let h = SECANT_HALF_WIDTH;
@@ -74,6 +98,19 @@ pub fn curvatures(sections: &LocalSections) -> (f64, f64) {
         }
     }
     (a, b)
+}
+
+/// [`curvatures`] at O from the full curves (the reference of its local reading).
+#[cfg(test)]
+fn curvatures_at_o_from_curves(sections: &LocalSections) -> (f64, f64) {
+    let f = sum_section(sections);
+    let rw = Curve::new(&sections.y0, sections.r_wheel);
+    let rr = Curve::new(&sections.y0, sections.r_roller);
+    let rail = matches!(sections.surface, Surface::Rail);
+    (
+        0.5 * (1.0 / rw.linear(0.0) + 1.0 / super::normal::radius_at(&rr, rail, 0.0)),
+        0.5 * f.second(0.0),
+    )
 }
 
 fn sum_section(s: &LocalSections) -> Curve {
@@ -99,8 +136,25 @@ fn curvature_ratio(k: f64) -> Result<f64, ContactError> {
     Ok((ee / (k * k) - kk) / (kk - ee))
 }
 
+/// `((a/b)^2 E - K) / (K - E)` of [`curvature_ratio`] and its derivative with respect to
+/// u = ln k, from dE/dm = (E - K) / (2 m) and dK/dm = (E - k^2 K) / (2 m k^2), dm/du = -2 k^2.
+fn curvature_ratio_du(u: f64) -> Result<(f64, f64), ContactError> {
+    let k = u.exp();
+    let k2 = k * k;
+    let m = 1.0 - k2;
+    let (kk, ee) = ellipke(m)?;
+    let de = -(ee - kk) * k2 / m;
+    let dk = -(ee - k2 * kk) / m;
+    let num = ee / k2 - kk;
+    let den = kk - ee;
+    let dnum = de / k2 - 2.0 * ee / k2 - dk;
+    let dden = dk - de;
+    Ok((num / den, (dnum * den - num * dden) / (den * den)))
+}
+
 /// Semi-axis ratio k = b/a <= 1 for a curvature ratio `rho = B/A >= 1` (the Hertz equation,
-/// solved by bisection on ln k; b/a ~ rho^(-2/3) seeds the bracket).
+/// solved on u = ln k by Newton's method inside a bracket, bisecting where a Newton step would
+/// leave it; b/a ~ rho^(-2/3) seeds the bracket and the start).
 pub fn semi_axis_ratio(rho: f64) -> Result<f64, ContactError> {
     if !(rho.is_finite() && rho >= 1.0) {
         return Err(ContactError::Numerical(
@@ -112,26 +166,36 @@ pub fn semi_axis_ratio(rho: f64) -> Result<f64, ContactError> {
     }
     let k0 = rho.powf(-2.0 / 3.0);
     let mut lo = (0.25 * k0).ln();
-    let mut hi = (4.0 * k0).min(1.0).ln();
+    let mut hi = (4.0 * k0).min(1.0 - 1e-9).ln();
     if curvature_ratio(lo.exp())? < rho {
         lo = -40.0;
     }
     if curvature_ratio(hi.exp())? > rho {
-        hi = 0.0;
+        hi = (1.0f64 - 1e-9).ln();
     }
-    for _ in 0..64 {
-        let mid = 0.5 * (lo + hi);
-        // ratio decreases with k
-        if curvature_ratio(mid.exp())? > rho {
-            lo = mid;
+    // The ratio falls with k: above rho at lo, below it at hi.
+    let mut u = k0.ln().clamp(lo, hi);
+    for _ in 0..100 {
+        let (r, dr) = curvature_ratio_du(u)?;
+        let f = r - rho;
+        if f > 0.0 {
+            lo = u;
         } else {
-            hi = mid;
+            hi = u;
         }
-        if hi - lo < 1e-14 {
+        let newton = u - f / dr;
+        let next = if newton.is_finite() && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        let step = (next - u).abs();
+        u = next;
+        if step < 1e-14 || hi - lo < 1e-14 {
             break;
         }
     }
-    Ok((0.5 * (lo + hi)).exp())
+    Ok(u.exp())
 }
 
 /// Hertz's solution for curvature sums A (along x) and B (along y), normal force N, material.
@@ -311,6 +375,65 @@ mod tests {
     use crate::contact::normal::{Discretisation, REALTIME_HERTZ_GRID};
     use crate::fastsim::{FastsimParams, fastsim};
     use crate::kinematics::Creepage;
+
+    /// The local reading of the sections at O in [`curvatures`] gives the same bits as the full
+    /// curves' `linear` and `second` there, on the shipped S1002/UIC60 geometry (rail and 1 m
+    /// roller, dy -2..10 mm, yaw 0 / 25 mrad, both wheels).
+    #[test]
+    fn curvatures_read_the_sections_as_the_curves_do() {
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
+        let mut compared = 0;
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for k in 0..=24 {
+                let dy = -2e-3 + k as f64 * 0.5e-3;
+                for psi in [0.0, 0.025] {
+                    let Ok(c) = g.solve(dy, psi, Roll::Equilibrium, surface) else {
+                        continue;
+                    };
+                    for side in [Side::Left, Side::Right] {
+                        let s = g.primary_sections(&c, side, surface);
+                        let (a, b) = curvatures(&s);
+                        let (a_ref, b_ref) = curvatures_at_o_from_curves(&s);
+                        assert_eq!(a.to_bits(), a_ref.to_bits(), "A at dy {dy} psi {psi}");
+                        if b_ref > 0.0 {
+                            assert_eq!(b.to_bits(), b_ref.to_bits(), "B at dy {dy} psi {psi}");
+                            compared += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 100, "{compared} cases with a positive B at O");
+    }
+
+    /// The semi-axis ratio satisfies the Hertz equation B/A = ((a/b)^2 E - K) / (K - E) at
+    /// curvature ratios from 1 + 1e-6 to 1e4 (to 1e-12 of B/A, and near 1 to the precision the
+    /// equation is evaluated with), and falls with the curvature ratio;
+    /// the derivative Newton uses equals a central difference.
+    #[test]
+    fn semi_axis_ratio_solves_the_hertz_equation() {
+        let mut prev = 1.0;
+        for e in 0..=400 {
+            let rho = 10f64.powf(-6.0 + 10.0 * e as f64 / 400.0).min(1e4) + 1.0;
+            let k = semi_axis_ratio(rho).unwrap();
+            let back = curvature_ratio(k).unwrap();
+            // Near rho = 1 the equation itself is evaluated to about 1e-16 / (K - E) only,
+            // K - E ~ rho - 1.
+            let tol = 1e-12 * rho + 2e-15 / (rho - 1.0);
+            assert!((back - rho).abs() < tol, "rho {rho}: k {k}, back {back}");
+            assert!(k < prev && k > 0.0, "rho {rho}: k {k} after {prev}");
+            prev = k;
+        }
+        for u in [-6.0, -2.0, -0.5, -0.05] {
+            let (_, d) = curvature_ratio_du(u).unwrap();
+            let h = 1e-6;
+            let fd = (curvature_ratio((u + h).exp()).unwrap()
+                - curvature_ratio((u - h).exp()).unwrap())
+                / (2.0 * h);
+            assert!((d / fd - 1.0).abs() < 1e-6, "u {u}: {d} vs {fd}");
+        }
+    }
 
     /// FASTSIM on the Hertzian ellipse of [`REALTIME_HERTZ_GRID`] (20 strips x 30 elements)
     /// against the 50 x 50 of [`Discretisation::Full`] and against Kalker's linear theory.
