@@ -237,10 +237,11 @@ pub fn fastsim(
         if !patch.y[i].is_finite() {
             return Err(FastsimError::Patch("strip position is not finite"));
         }
-        let ok = patch.p[i][..patch.elements()]
+        // Finite and non-negative (NaN fails both comparisons), counted branch-free.
+        let bad = patch.p[i][..patch.elements()]
             .iter()
-            .fold(true, |ok, &p| ok & (p.is_finite() & (p >= 0.0)));
-        if !ok {
+            .fold(0u32, |n, &p| n + u32::from(!(p >= 0.0 && p <= f64::MAX)));
+        if bad > 0 {
             return Err(FastsimError::Patch(
                 "pressure must be finite and non-negative",
             ));
