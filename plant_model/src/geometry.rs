@@ -1562,19 +1562,41 @@ impl GeometryTable {
     /// [`GeometryTable::lookup`] of the first `N` packed scalars.
     #[inline]
     fn lookup_n<const N: usize>(&self, y: f64, psi: f64) -> TableEntry {
-        let (c, _, [ty, tp]) = cell(&self.axis, y, psi);
-        let (n00, n10, n01, n11) = (
-            &self.nodes[c[0]],
-            &self.nodes[c[1]],
-            &self.nodes[c[2]],
-            &self.nodes[c[3]],
-        );
+        let c = self.corners(&self.locate(y, psi));
         let mut v = [0.0; N];
-        for k in 0..N {
-            v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
-                + tp * ((1.0 - ty) * n01[k] + ty * n11[k]);
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = c.blend(k);
         }
         unpack(&v, self.surface == Surface::Rail)
+    }
+
+    /// The cell of (y, psi), clamped to the grid, and its bilinear weights.
+    #[inline]
+    fn locate(&self, y: f64, psi: f64) -> CellAt {
+        let (c, _, [ty, tp]) = cell(&self.axis, y, psi);
+        CellAt { nodes: c, ty, tp }
+    }
+
+    /// Packed scalar `k` blended over the cell `at`.
+    #[inline(always)]
+    fn blend(&self, at: &CellAt, k: usize) -> f64 {
+        self.corners(at).blend(k)
+    }
+
+    /// The four nodes of the cell `at` with its weights, for blending several scalars.
+    #[inline(always)]
+    fn corners(&self, at: &CellAt) -> Corners<'_> {
+        let n = &at.nodes;
+        Corners {
+            n: [
+                &self.nodes[n[0]],
+                &self.nodes[n[1]],
+                &self.nodes[n[2]],
+                &self.nodes[n[3]],
+            ],
+            ty: at.ty,
+            tp: at.tp,
+        }
     }
 
     /// [`GeometryTable::lookup`] at (y, psi) with the central differences of the height and roll
@@ -1584,7 +1606,13 @@ impl GeometryTable {
     /// (one lookup instead of five; equal to the differences up to rounding); otherwise the
     /// differences are formed from four more lookups, as before. Allocation-free.
     pub fn lookup_with_slopes(&self, y: f64, psi: f64, h: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
-        self.lookup_with_slopes_n::<NF>(y, psi, h)
+        let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
+        let c = self.corners(&at);
+        let mut v = [0.0; NF];
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = c.blend(k);
+        }
+        (unpack(&v, self.surface == Surface::Rail), dh, dphi)
     }
 
     /// [`GeometryTable::lookup_with_slopes`] of the primary points only: the entry's candidates
@@ -1596,16 +1624,77 @@ impl GeometryTable {
         psi: f64,
         h: f64,
     ) -> (TableEntry, [f64; 2], [f64; 2]) {
-        self.lookup_with_slopes_n::<NP>(y, psi, h)
+        let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
+        let c = self.corners(&at);
+        let mut v = [0.0; NP];
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = c.blend(k);
+        }
+        (unpack(&v, self.surface == Surface::Rail), dh, dphi)
     }
 
-    #[inline]
-    fn lookup_with_slopes_n<const N: usize>(
+    /// [`GeometryTable::lookup_with_slopes`] of the primary points and of the candidates' gaps
+    /// and Hertz factors; the candidates' other scalars are left at their defaults (zero) and
+    /// come, for the candidates in use, from [`GeometryTable::candidate_scalars`] on the
+    /// returned cell. Every value given is the same bits as the full lookup's. For the
+    /// two-point path, which reads the scalars of the points that can carry load only.
+    pub fn lookup_gaps_with_slopes(
         &self,
         y: f64,
         psi: f64,
         h: f64,
-    ) -> (TableEntry, [f64; 2], [f64; 2]) {
+    ) -> (TableEntry, [f64; 2], [f64; 2], CellAt) {
+        let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
+        let c = self.corners(&at);
+        let mut v = [0.0; NP];
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = c.blend(k);
+        }
+        let mut e = unpack(&v, self.surface == Surface::Rail);
+        for k in 0..NCAND {
+            for (m, cand) in [
+                (k, &mut e.right_candidates[k]),
+                (NCAND + k, &mut e.left_candidates[k]),
+            ] {
+                let o = NP + m * NC;
+                cand.gap = c.blend(o + 8);
+                cand.hertz = c.blend(o + 9);
+            }
+        }
+        (e, dh, dphi, at)
+    }
+
+    /// The scalars of candidate `k` of `side`'s wheel blended over the cell `at` of
+    /// [`GeometryTable::lookup_gaps_with_slopes`]: the same bits as the full lookup's.
+    #[inline]
+    pub fn candidate_scalars(&self, at: &CellAt, side: Side, k: usize) -> WheelScalars {
+        let m = match side {
+            Side::Right => k,
+            Side::Left => NCAND + k,
+        };
+        let o = NP + m * NC;
+        let c = self.corners(at);
+        let b = |q: usize| c.blend(o + q);
+        WheelScalars {
+            rolling_radius: b(0),
+            contact_angle: b(1),
+            contact_angle_track: b(2),
+            wheel_lateral: b(3),
+            rail_lateral: b(4),
+            roller_radius: if self.surface == Surface::Rail {
+                f64::INFINITY
+            } else {
+                b(5)
+            },
+            x: b(6),
+            beta: b(7),
+        }
+    }
+
+    /// The cell of (y, psi) with the height's and roll's slopes of
+    /// [`GeometryTable::lookup_with_slopes`].
+    #[inline]
+    fn locate_with_slopes(&self, y: f64, psi: f64, h: f64) -> (CellAt, [f64; 2], [f64; 2]) {
         let g = &self.axis.grid;
         let ny = self.axis.len();
         let sp = (g.npsi - 1) as f64 / (g.psi_max - g.psi_min);
@@ -1622,36 +1711,71 @@ impl GeometryTable {
             if in_cell(yl, yh, i) && in_cell(pl, ph, j) {
                 let sy = self.axis.scale(i);
                 let (ty, tp) = (fy - i as f64, fp - j as f64);
-                let n00 = &self.nodes[j * ny + i];
-                let n10 = &self.nodes[j * ny + i + 1];
-                let n01 = &self.nodes[(j + 1) * ny + i];
-                let n11 = &self.nodes[(j + 1) * ny + i + 1];
-                let mut v = [0.0; N];
-                for k in 0..N {
-                    v[k] = (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k])
-                        + tp * ((1.0 - ty) * n01[k] + ty * n11[k]);
-                }
+                let nodes = [
+                    j * ny + i,
+                    j * ny + i + 1,
+                    (j + 1) * ny + i,
+                    (j + 1) * ny + i + 1,
+                ];
+                let (n00, n10, n01, n11) = (
+                    &self.nodes[nodes[0]],
+                    &self.nodes[nodes[1]],
+                    &self.nodes[nodes[2]],
+                    &self.nodes[nodes[3]],
+                );
                 let d = |k: usize| {
                     [
                         ((1.0 - tp) * (n10[k] - n00[k]) + tp * (n11[k] - n01[k])) * sy,
                         ((1.0 - ty) * (n01[k] - n00[k]) + ty * (n11[k] - n10[k])) * sp,
                     ]
                 };
-                return (unpack(&v, self.surface == Surface::Rail), d(16), d(17));
+                return (CellAt { nodes, ty, tp }, d(16), d(17));
             }
         }
-        let e = self.lookup_n::<N>(y, psi);
-        let yp = self.lookup_n::<N>(y + h, psi);
-        let ym = self.lookup_n::<N>(y - h, psi);
-        let pp = self.lookup_n::<N>(y, psi + h);
-        let pm = self.lookup_n::<N>(y, psi - h);
+        let at = self.locate(y, psi);
+        let hr = |y: f64, psi: f64| {
+            let c = self.locate(y, psi);
+            (self.blend(&c, 16), self.blend(&c, 17))
+        };
+        let (yp, ym, pp, pm) = (
+            hr(y + h, psi),
+            hr(y - h, psi),
+            hr(y, psi + h),
+            hr(y, psi - h),
+        );
         let k = 0.5 / h;
         (
-            e,
-            [(yp.height - ym.height) * k, (pp.height - pm.height) * k],
-            [(yp.roll - ym.roll) * k, (pp.roll - pm.roll) * k],
+            at,
+            [(yp.0 - ym.0) * k, (pp.0 - pm.0) * k],
+            [(yp.1 - ym.1) * k, (pp.1 - pm.1) * k],
         )
     }
+}
+
+/// The four packed nodes of a cell with the fractions of a point in it.
+struct Corners<'a> {
+    n: [&'a [f64; NF]; 4],
+    ty: f64,
+    tp: f64,
+}
+
+impl Corners<'_> {
+    /// Packed scalar `k` blended bilinearly.
+    #[inline(always)]
+    fn blend(&self, k: usize) -> f64 {
+        let (ty, tp) = (self.ty, self.tp);
+        let [n00, n10, n01, n11] = self.n;
+        (1.0 - tp) * ((1.0 - ty) * n00[k] + ty * n10[k]) + tp * ((1.0 - ty) * n01[k] + ty * n11[k])
+    }
+}
+
+/// A cell of a [`GeometryTable`] and the bilinear weights of a point in it: the four nodes
+/// `(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)` and the fractions (ty, tp) along y and psi.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CellAt {
+    nodes: [usize; 4],
+    ty: f64,
+    tp: f64,
 }
 
 /// Lateral sections of each wheel's primary contact point precomputed at the nodes of a

@@ -107,7 +107,7 @@ use crate::contact::normal::{Discretisation, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
+    CellAt, ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
     WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
@@ -340,7 +340,8 @@ pub struct Eval {
     pub z_w_dot: f64,
     pub phi_w_dot: f64,
     /// The table entry used (without [`Mechanics::two_point`] its candidates are not
-    /// interpolated and left at their defaults).
+    /// interpolated and left at their defaults; with it, the scalars other than gap and Hertz
+    /// factor of the candidates left out of the right-hand side are).
     pub entry: TableEntry,
     /// True when a normal load came out negative and was set to 0.
     pub lift: bool,
@@ -503,15 +504,18 @@ impl Mechanics {
     /// Central differences over +-[`SLOPE_STEP`]; inside a table cell they are the bilinear
     /// slopes of the cell, taken from one lookup ([`GeometryTable::lookup_with_slopes`]).
     #[inline]
-    fn constraint(&self, y: f64, psi: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
+    fn constraint(&self, y: f64, psi: f64) -> (TableEntry, [f64; 2], [f64; 2], CellAt) {
         // The table's lateral coordinate is -y: d/dy = -d/dy_table. The single-point path reads
-        // no candidates: they are not interpolated (the same bits for everything else).
-        let (e, dh, dphi) = if self.two_point {
-            self.table.lookup_with_slopes(-y, psi, SLOPE_STEP)
+        // no candidates: they are not interpolated; the two-point path reads their gaps and
+        // Hertz factors here and the other scalars of those in use from the cell (the same
+        // bits for everything read).
+        let (e, dh, dphi, at) = if self.two_point {
+            self.table.lookup_gaps_with_slopes(-y, psi, SLOPE_STEP)
         } else {
-            self.table.lookup_primary_with_slopes(-y, psi, SLOPE_STEP)
+            let (e, dh, dphi) = self.table.lookup_primary_with_slopes(-y, psi, SLOPE_STEP);
+            (e, dh, dphi, CellAt::default())
         };
-        (e, [-dh[0], dh[1]], [-dphi[0], dphi[1]])
+        (e, [-dh[0], dh[1]], [-dphi[0], dphi[1]], at)
     }
 
     /// The right-hand side of the mechanics (module doc).
@@ -526,7 +530,7 @@ impl Mechanics {
         let p = &self.p;
         let (y, psi) = (s[YW], s[PSW]);
         let (yd, psid) = (s[YWD], s[PSWD]);
-        let (entry, dh, dphi) = self.constraint(y, psi);
+        let (mut entry, dh, dphi, at) = self.constraint(y, psi);
         let z_w = entry.height - self.h0;
         let phi = entry.roll;
         let z_w_dot = dh[0] * yd + dh[1] * psid;
@@ -577,13 +581,15 @@ impl Mechanics {
         let mut hertz = [[0.0; NCAND]; 2];
         let mut single = [0.0; NCAND];
         single[0] = 1.0;
+        // Each wheel's split of its load over its points at the step's start load.
+        let mut split_ref = [single; 2];
         for (i, &(side, sg)) in SIDES.iter().enumerate() {
             let v = if sg > 0.0 { env.v_left } else { env.v_right };
             let f = ((v - CREEP_SPEED_MIN) / CREEP_SPEED_MIN).clamp(0.0, 1.0);
             fade[i] = f;
             let cands = match side {
-                Side::Left => &entry.left_candidates,
-                Side::Right => &entry.right_candidates,
+                Side::Left => &mut entry.left_candidates,
+                Side::Right => &mut entry.right_candidates,
             };
             for k in 0..NCAND {
                 gaps[i][k] = cands[k].gap;
@@ -598,25 +604,28 @@ impl Mechanics {
                         lo = k;
                     }
                 }
-                let d_cap = (POINT_LOAD_CAP / hertz[i][lo]).powf(2.0 / 3.0);
+                // rel >= (POINT_LOAD_CAP / hertz_lo)^(2/3), without the power: the lowest point
+                // alone carries POINT_LOAD_CAP at the approach rel.
+                let h_lo = hertz[i][lo];
                 for k in 0..NCAND {
                     let rel = gaps[i][k] - gaps[i][lo];
-                    if k != lo && (rel.is_nan() || rel >= d_cap) {
+                    if k != lo && (rel.is_nan() || h_lo * rel * rel.sqrt() >= POINT_LOAD_CAP) {
                         hertz[i][k] = 0.0;
+                    } else {
+                        cands[k].scalars = self.table.candidate_scalars(&at, side, k);
                     }
                 }
             }
-            let split_ref = if self.two_point {
-                load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR))
-            } else {
-                single
-            };
+            if self.two_point {
+                split_ref[i] = load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR));
+            }
             for k in 0..npts {
                 if self.two_point && hertz[i][k] == 0.0 {
                     continue;
                 }
                 let ws: &WheelScalars = match (self.two_point, side) {
-                    (true, _) => &cands[k].scalars,
+                    (true, Side::Left) => &entry.left_candidates[k].scalars,
+                    (true, Side::Right) => &entry.right_candidates[k].scalars,
                     (false, Side::Left) => &entry.left,
                     (false, Side::Right) => &entry.right,
                 };
@@ -665,7 +674,7 @@ impl Mechanics {
                         s0: self.s0,
                     };
                     if let Ok(xi) = creepages_in_frame(side, &motion, &geo, &trig, &u[i][k], &a) {
-                        let nref = (split_ref[k] * self.n_prev[i]).max(N_FLOOR);
+                        let nref = (split_ref[i][k] * self.n_prev[i]).max(N_FLOOR);
                         let law = self.law(i, k);
                         let cache = &self.scale_cache[i];
                         let scale = if k == 0 && cache[0] == law.n_ref && cache[1] == nref {
@@ -703,12 +712,9 @@ impl Mechanics {
         }
         let rhs_z = -(susp_f[2] + p.m_w * env.acc_z);
         let rhs_x = -susp_m[0] - p.iy_w * s[OMW] * psi_abs_dot;
-        let mut split = [single; 2];
-        if self.two_point {
-            for i in 0..2 {
-                split[i] = load_split(gaps[i], hertz[i], self.n_prev[i].max(N_FLOOR));
-            }
-        }
+        // The first pass splits at the step's start load: the split the creep laws' reference
+        // loads were taken with above.
+        let mut split = split_ref;
         let mut lift = false;
         let mut loads_n = [0.0; 2];
         // Two passes with two points: the split at the step's start load, then at the loads.
@@ -908,13 +914,14 @@ pub fn load_split<const K: usize>(gaps: [f64; K], hertz: [f64; K], n: f64) -> [f
     if !(n > 0.0 && hp > 0.0) {
         return only;
     }
-    // Approach of the lowest point alone; gaps relative to it.
-    let d1 = (n / hp).powf(2.0 / 3.0);
+    // Gaps relative to the lowest point; a point is reached when its gap is below the approach
+    // d1 = (n / hp)^(2/3) of the lowest point alone, i.e. when hp g^(3/2) < n (no power
+    // evaluated unless one is).
     let mut g = [0.0; K];
     let mut others = false;
     for k in 0..K {
         g[k] = gaps[k] - gaps[p];
-        if k != p && g[k] < d1 && hertz[k] > 0.0 {
+        if k != p && hp * g[k] * g[k].sqrt() < n && hertz[k] > 0.0 {
             others = true;
         } else if k != p {
             g[k] = f64::INFINITY;
@@ -923,7 +930,7 @@ pub fn load_split<const K: usize>(gaps: [f64; K], hertz: [f64; K], n: f64) -> [f
     if !others {
         return only;
     }
-    let mut d = d1;
+    let mut d = (n / hp).powf(2.0 / 3.0);
     for _ in 0..60 {
         let (mut f, mut df) = (-n, 0.0);
         for k in 0..K {
@@ -1143,9 +1150,9 @@ impl ContactCore {
         e: &Eval,
         candidate: Option<usize>,
     ) {
-        let (ws, cands) = match side {
-            Side::Left => (&e.entry.left, &e.entry.left_candidates),
-            Side::Right => (&e.entry.right, &e.entry.right_candidates),
+        let ws = match side {
+            Side::Left => &e.entry.left,
+            Side::Right => &e.entry.right,
         };
         let point = |ws: &WheelScalars, gap: f64| ws.point(mech.p.b_tape + ws.wheel_lateral, gap);
         match (&self.geometry, self.exact_sections, candidate) {
@@ -1162,6 +1169,13 @@ impl ContactCore {
                 );
             }
             (Some(geometry), true, Some(k)) => {
+                // Every candidate of the wheel may cut this one's sections: all of them from
+                // the table (the right-hand side blends only those in use).
+                let full = mech.table.lookup(-y, psi);
+                let cands = match side {
+                    Side::Left => &full.left_candidates,
+                    Side::Right => &full.right_candidates,
+                };
                 let pts: [ContactPoint; NCAND] =
                     std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
                 *self.sections = geometry.sections_cut(
