@@ -324,6 +324,10 @@ pub struct WheelOut {
     /// Normal load of each point, N: (primary, 0), or with `two_point` (tread-side candidate,
     /// flange-side candidate); they sum to `n`.
     pub point_n: [f64; NCAND],
+    /// Sum over the points of `s_k t_x,k`: each point's tangential force along x times the
+    /// roller radius at that point, N m (what the wheel's contacts load the roller's axis
+    /// with; 0 on the rail).
+    pub roller_moment: f64,
     /// Creepages of each point.
     pub point_xi: [Creepage; NCAND],
 }
@@ -788,6 +792,15 @@ impl Mechanics {
                 let nf = [n * nn[0], n * nn[1], n * nn[2]];
                 let f = [nf[0] + t[0], nf[1] + t[1], nf[2] + t[2]];
                 let spin = [c[2] * nn[0], c[2] * nn[1], c[2] * nn[2]];
+                if self.s0.is_finite() {
+                    let ws = match (self.two_point, i) {
+                        (true, 0) => &entry.left_candidates[k].scalars,
+                        (true, _) => &entry.right_candidates[k].scalars,
+                        (false, 0) => &entry.left,
+                        (false, _) => &entry.right,
+                    };
+                    out.roller_moment += ws.roller_radius * t[0];
+                }
                 let mt = cross(&u[i][k], &t);
                 let mn = cross(&u[i][k], &nf);
                 for q in 0..3 {

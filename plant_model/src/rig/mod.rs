@@ -580,14 +580,8 @@ impl RigPlant {
         let e = self.mech.eval_inline(&ms, &env, &loads);
         let mut out = [0.0; NS];
         out[..NM].copy_from_slice(&e.rate);
-        let torque = |i: usize| {
-            let sc = if i == 0 {
-                e.entry.left.roller_radius
-            } else {
-                e.entry.right.roller_radius
-            };
-            sc * e.wheels[i].tangential[0]
-        };
+        // Each point's tangential force at the roller radius of that point.
+        let torque = |i: usize| e.wheels[i].roller_moment;
         match self.coupling {
             RollerCoupling::Rigid => {
                 let a = (held.main + torque(0) + torque(1)) / (2.0 * self.j_roller);
