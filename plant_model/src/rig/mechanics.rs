@@ -755,8 +755,14 @@ impl Mechanics {
             }
             loads_n = [nl, nr];
             if pass + 1 < npts {
+                let before = split;
                 for i in 0..2 {
                     split[i] = load_split(gaps[i], hertz[i], loads_n[i].max(N_FLOOR));
+                }
+                // An unchanged split gives the same loads again: the passes left would repeat
+                // this one to the bit.
+                if split == before {
+                    break;
                 }
             }
         }
