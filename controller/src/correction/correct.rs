@@ -5,30 +5,50 @@
 //! # Partial correction (6.3)-(6.4)
 //!
 //! Iteration j runs the references R_{i,1} F_i (6.2), F_i the product of the factors so far, and
-//! multiplies each F_i by
+//! multiplies the vertical left, vertical right, lateral and yaw factors (i = 1..4 here; the
+//! differential gear's factor stays at its no-correction value: partial correction is the method
+//! for the standard rig) by `exp(dx_i)`, the step `dx` in ln F taken from a linear model `M` of
+//! the four deviations Delta E_1..Delta E_4 (6.1) (vertical and lateral, left and right) in the
+//! four ln F_i:
 //!
-//! `F_{i,j+1} = exp(-Delta E_i / c_i)` if `|Delta E_i| > epsilon`, else 1,
+//! `M_AA dx_A = -Delta E_A`, `dx_i = 0` for i not in A,
 //!
-//! which is (6.3) with `a = e`, `b = 1/e` and `c = d = c_i`. (6.3) as printed gives a factor
-//! above 1 on both branches (`a > 1` with `Delta E > 0`, and `b < 1` with `Delta E < 0`); a rig
-//! force above its target (Delta E > 0) must lower its reference, so the first branch is read as
-//! `a^(-Delta E / c)`. The c_i are the trial and error the thesis leaves to the engineer, made
-//! automatic: 100 % on the first iteration (exact if a force is proportional to its reference),
-//! then the secant `c_i = (Delta E_{i,j} - Delta E_{i,j-1}) / ln(F_{i,j} / F_{i,j-1})` of the last two
-//! iterations, kept within [`C_RANGE`] (else the previous c_i).
+//! A the factors (6.3) changes: a vertical factor while its own |Delta E| > epsilon, the lateral
+//! and yaw factors while either lateral |Delta E| > epsilon (the `max(Delta E_3, Delta E_4)` of
+//! (6.4)). The whole step is shortened so that no |dx_i| exceeds [`MAX_LN_STEP`], and halved
+//! while the supervisor stops its virtual test ([`MAX_BACKTRACKS`] times at most). It ends when
+//! |Delta E_k| <= epsilon for k = 1..4, or after [`CorrectionOptions::max_iterations`].
 //!
-//! The deviations Delta E_i that drive the four factors, with (6.4)'s reading of which actuator
-//! controls what (section 6.3.1: "only the sum of the lateral contact forces ... can be directly
-//! controlled by the lateral actuation system ... the distribution ... by adjusting the yaw
-//! angle"):
-//! * vertical left, right: Delta E_1, Delta E_2 of (6.1);
-//! * lateral: the deviation (6.1) of the sum Y_l + Y_r;
-//! * yaw: the deviation (6.1) of the difference Y_l - Y_r;
+//! With a diagonal M this is (6.3): `F_{i,j+1} = exp(-Delta E_i / c_i)` with `a = e`,
+//! `b = 1/e` and `c = d = c_i = M_ii`. (6.3) as printed gives a factor above 1 on both branches
+//! (`a > 1` with `Delta E > 0`, and `b < 1` with `Delta E < 0`); a rig force above its target
+//! (Delta E > 0) must lower its reference, so the first branch is read as `a^(-Delta E / c)`.
+//! The c, d that the thesis leaves to trial and error are made automatic, and multi-dimensional
+//! where the actuators act together:
 //!
-//! the last two left alone only when both lateral deviations are within epsilon (the
-//! `max(Delta E_3, Delta E_4)` of (6.4)). It ends when |Delta E_k| <= epsilon for k = 1..4, or
-//! after [`CorrectionOptions::max_iterations`]. The differential gear's factor stays at its
-//! no-correction value: partial correction is the method for the standard rig.
+//! * The first model reads section 6.3.1's account of which actuator controls what: each
+//!   vertical force is proportional to its own reference (`M_11 = M_22 = 100 %`); "only the sum
+//!   of the lateral contact forces ... can be directly controlled by the lateral actuation
+//!   system ... the distribution ... by adjusting the yaw angle": the sum Y_l + Y_r is
+//!   proportional to the lateral reference and the difference Y_l - Y_r to the yaw reference,
+//!   written for the two lateral deviations themselves (`partial_model`). Its first step is
+//!   that of (6.3) on the deviations of the sum and the difference.
+//! * After every iteration Broyden's rank-one update makes M map the step taken onto the change
+//!   of the four deviations seen (the secant `c_i = (Delta E_{i,j} - Delta E_{i,j-1}) /
+//!   ln(F_{i,j} / F_{i,j-1})` where one factor moved alone), so that the model learns how
+//!   strongly each factor acts and on which force, couplings included.
+//!
+//! Why the two lateral deviations and not the sum and difference as drivers of separate scalar
+//! secants: the lateral actuator reproduces the sum without correction, so the absolute
+//! deviations of the two wheels are equal and opposite, and the deviation of the difference is
+//! the deviation of one wheel over the difference of the targets. On a curve in hard flange
+//! contact (Table 6.1, case 10: lateral targets 1.1 kN inner, 63.3 kN outer) the outer wheel's
+//! flange target makes that 2.9 % where the inner wheel's own deviation is -78.6 %; with
+//! scalar secants (each factor's response measured with the other factor moving too) the
+//! inner deviation fell by about 1.5 points per iteration, -24.8 % after 20. On the deviations
+//! themselves the step is Newton's on the pair, and the model measures the yaw factor's real
+//! (weak) effect on the inner wheel: case 10 converges in 9 iterations, at most
+//! [`MAX_LN_STEP`] per iteration on a yaw factor that ends near 0.32.
 //!
 //! # Optimal correction (6.5)
 //!
@@ -53,7 +73,7 @@
 use super::engine::{Engine, EngineError, Evaluation, NO_CORRECTION};
 use super::references::References;
 use super::targets::Component;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use rayon::prelude::*;
 use rig_config::test_file::CorrectionFactors;
 use serde::Serialize;
@@ -87,8 +107,9 @@ pub const MAX_LN_STEP: f64 = 0.2;
 /// Times a partial-correction step is halved when the supervisor stops its virtual test.
 const MAX_BACKTRACKS: usize = 4;
 
-/// Secant estimates of c_i outside this range (%) are not used.
-pub const C_RANGE: (f64, f64) = (5.0, 1000.0);
+/// Singular values of the partial correction's model below this fraction of its largest entry
+/// count as 0 (the step is then the least-squares one in the remaining directions).
+const SINGULAR_FRACTION: f64 = 1e-9;
 
 /// Steps of the optimal correction's finite differences (vertical left, right, lateral, yaw,
 /// differential): a few per cent of each reference, well above the deviations' numerical noise
@@ -193,30 +214,92 @@ pub fn correct(
     })
 }
 
-/// Deviation (6.1) of a combination `w_l y_l + w_r y_r` of the two lateral forces over the
-/// window, %.
-fn lateral_combination(ev: &Evaluation, w_r: f64) -> f64 {
-    let (l, r) = (
-        &ev.deviations[Component::LateralLeft.index()],
-        &ev.deviations[Component::LateralRight.index()],
-    );
-    let target = l.mean_target + w_r * r.mean_target;
-    let error = l.mean_error + w_r * r.mean_error;
-    if target != 0.0 {
-        100.0 * error / target
-    } else {
-        0.0
-    }
+/// The four deviations the partial correction drives to zero: Delta E_1..Delta E_4 (6.1),
+/// vertical and lateral, left and right, %.
+fn partial_residuals(ev: &Evaluation) -> Vector4<f64> {
+    Vector4::from_fn(|k, _| ev.deviations[k].percent)
 }
 
-/// The four deviations that drive the partial correction's factors (module doc), %.
-fn partial_drivers(ev: &Evaluation) -> [f64; 4] {
-    [
-        ev.pct(Component::VerticalLeft),
-        ev.pct(Component::VerticalRight),
-        lateral_combination(ev, 1.0),
-        lateral_combination(ev, -1.0),
-    ]
+/// The partial correction's model of the response before any iteration (module doc):
+/// `M[k][i] = d(Delta E_k) / d(ln F_i)`, %, for the vertical left and right, lateral and yaw
+/// factors. Each vertical deviation is proportional to its own reference (100 %); the sum of
+/// the lateral forces (6.4) is proportional to the lateral reference and their difference to
+/// the yaw reference (100 % of their targets' sum `S` and difference `D`), which for the two
+/// lateral deviations themselves, `Delta E_3 = (s S + d D) / (2 Y_l)` and
+/// `Delta E_4 = (s S - d D) / (2 Y_r)` (s, d the deviations of the sum and difference, Y_l,
+/// Y_r the target means), gives the lateral block `50 [S / Y_l, D / Y_l; S / Y_r, -D / Y_r]`.
+/// Entries that are not finite (a lateral target of mean 0) are 0.
+fn partial_model(ev: &Evaluation) -> Matrix4<f64> {
+    let yl = ev.deviations[Component::LateralLeft.index()].mean_target;
+    let yr = ev.deviations[Component::LateralRight.index()].mean_target;
+    let (sum, diff) = (yl + yr, yl - yr);
+    let mut m = Matrix4::zeros();
+    m[(0, 0)] = 100.0;
+    m[(1, 1)] = 100.0;
+    m[(2, 2)] = 50.0 * sum / yl;
+    m[(2, 3)] = 50.0 * diff / yl;
+    m[(3, 2)] = 50.0 * sum / yr;
+    m[(3, 3)] = -50.0 * diff / yr;
+    m.iter_mut().for_each(|x| {
+        if !x.is_finite() {
+            *x = 0.0;
+        }
+    });
+    m
+}
+
+/// Which factors an iteration changes ((6.3): a factor is 1 while its deviation is within
+/// epsilon; (6.4): the lateral and yaw factors while either lateral deviation is outside).
+fn partial_active(r: &Vector4<f64>, eps: f64) -> [bool; 4] {
+    let lateral = r[2].abs() > eps || r[3].abs() > eps;
+    [r[0].abs() > eps, r[1].abs() > eps, lateral, lateral]
+}
+
+/// The partial correction's step in ln F (module doc): the Newton step `M_AA dx_A = -r_A` on
+/// the active factors A of the current model `m` (least squares, by the singular value
+/// decomposition, where `M_AA` is singular), the others 0; shortened as a whole so that no
+/// factor changes by more than [`MAX_LN_STEP`] in ln F.
+fn partial_step(m: &Matrix4<f64>, r: &Vector4<f64>, active: [bool; 4]) -> Vector4<f64> {
+    let idx: Vec<usize> = (0..4).filter(|&i| active[i]).collect();
+    let mut dx = Vector4::zeros();
+    if idx.is_empty() {
+        return dx;
+    }
+    let n = idx.len();
+    let a = DMatrix::from_fn(n, n, |p, q| m[(idx[p], idx[q])]);
+    let b = DVector::from_fn(n, |p, _| -r[idx[p]]);
+    let scale = a.amax();
+    if !(scale.is_finite() && scale > 0.0) {
+        return dx;
+    }
+    let Ok(x) = a.svd(true, true).solve(&b, SINGULAR_FRACTION * scale) else {
+        return dx;
+    };
+    for (p, &i) in idx.iter().enumerate() {
+        dx[i] = x[p];
+    }
+    if !dx.iter().all(|d| d.is_finite()) {
+        return Vector4::zeros();
+    }
+    let longest = dx.amax();
+    if longest > MAX_LN_STEP {
+        dx *= MAX_LN_STEP / longest;
+    }
+    dx
+}
+
+/// Broyden's rank-one update of the model `m` after the step `dx` (in ln F) changed the
+/// deviations by `dr`: the least change of `m` that maps `dx` onto `dr` (the secant of (6.3)'s
+/// c_i, made multi-dimensional).
+fn broyden_update(m: &mut Matrix4<f64>, dx: &Vector4<f64>, dr: &Vector4<f64>) {
+    let dx2 = dx.norm_squared();
+    if dx2 > 0.0 {
+        let u = (dr - *m * dx) / dx2;
+        let next = *m + u * dx.transpose();
+        if next.iter().all(|x| x.is_finite()) {
+            *m = next;
+        }
+    }
 }
 
 fn within(ev: &Evaluation, eps: f64, ks: &[Component]) -> bool {
@@ -246,69 +329,64 @@ fn set(f: &mut CorrectionFactors, i: usize, v: f64) {
     }
 }
 
-/// Partial correction (6.3)-(6.4) (module doc). Returns iterations, the last evaluation and
-/// whether it converged.
+/// Partial correction (6.3)-(6.4) on an engine (module doc). Returns iterations, the last
+/// evaluation and whether it converged.
 fn partial(
     engine: &Engine,
     start: &Evaluation,
     opts: &CorrectionOptions,
 ) -> Result<(usize, Evaluation, bool), EngineError> {
+    partial_with(
+        |f| engine.evaluate(f),
+        |what, ev| progress(opts, engine, what, ev),
+        start,
+        opts,
+    )
+}
+
+/// Partial correction (6.3)-(6.4) (module doc) with the virtual test `evaluate` and a
+/// `report` of every iteration's evaluation.
+fn partial_with(
+    mut evaluate: impl FnMut(&CorrectionFactors) -> Result<Evaluation, EngineError>,
+    mut report: impl FnMut(&str, &Evaluation),
+    start: &Evaluation,
+    opts: &CorrectionOptions,
+) -> Result<(usize, Evaluation, bool), EngineError> {
     let eps = opts.epsilon_pct;
-    let mut c = [100.0; 4];
+    let mut model = partial_model(start);
     let mut ev = start.clone();
-    let mut prev: Option<([f64; 4], CorrectionFactors)> = None;
     for j in 1..=opts.max_iterations {
-        let ok_v = within(&ev, eps, &VERTICAL);
-        let ok_l = within(&ev, eps, &LATERAL);
-        if ok_v && ok_l {
+        if within(&ev, eps, &VERTICAL) && within(&ev, eps, &LATERAL) {
             return Ok((j - 1, ev, true));
         }
-        let de = partial_drivers(&ev);
-        if let Some((de0, f0)) = &prev {
-            for i in 0..4 {
-                let dl = (get(&ev.factors, i) / get(f0, i)).ln();
-                if dl.abs() > 1e-9 {
-                    let s = (de[i] - de0[i]) / dl;
-                    if s.is_finite() && (C_RANGE.0..=C_RANGE.1).contains(&s) {
-                        c[i] = s;
-                    }
-                }
-            }
-        }
-        // ln F_{i,j} by (6.3), at most MAX_LN_STEP; halved while the supervisor stops the run.
-        let mut step = [0.0; 4];
-        for (i, s) in step.iter_mut().enumerate() {
-            let active = if i < 2 {
-                ev.pct(VERTICAL[i]).abs() > eps
-            } else {
-                !ok_l
-            };
-            if active {
-                *s = (-de[i] / c[i]).clamp(-MAX_LN_STEP, MAX_LN_STEP);
-            }
-        }
-        prev = Some((de, ev.factors.clone()));
+        let r = partial_residuals(&ev);
+        let mut step = partial_step(&model, &r, partial_active(&r, eps));
+        // Halved while the supervisor stops the run.
         let mut tries = 0;
-        ev = loop {
+        let next = loop {
             let mut f = ev.factors.clone();
             for (i, s) in step.iter().enumerate() {
-                // (6.2): R_{j+1} = R_j F_j.
+                // (6.2): R_{j+1} = R_j F_j, F_j = exp(step).
                 let v = get(&f, i) * s.exp();
                 set(&mut f, i, v);
             }
-            match engine.evaluate(&f) {
+            match evaluate(&f) {
                 Ok(next) => break next,
                 Err(EngineError::EndedEarly { t, cause }) if tries < MAX_BACKTRACKS => {
                     if let Some(label) = &opts.progress {
                         eprintln!("{label}: run stopped at {t:.2} s ({cause}): half the step");
                     }
                     tries += 1;
-                    step.iter_mut().for_each(|s| *s *= 0.5);
+                    step *= 0.5;
                 }
                 Err(e) => return Err(e),
             }
         };
-        progress(opts, engine, &format!("partial iteration {j}"), &ev);
+        // The step actually taken, from the factors themselves.
+        let dx = Vector4::from_fn(|i, _| (get(&next.factors, i) / get(&ev.factors, i)).ln());
+        broyden_update(&mut model, &dx, &(partial_residuals(&next) - r));
+        ev = next;
+        report(&format!("partial iteration {j}"), &ev);
     }
     let ok = within(&ev, eps, &VERTICAL) && within(&ev, eps, &LATERAL);
     Ok((opts.max_iterations, ev, ok))
@@ -513,4 +591,119 @@ fn lm_step(jac: &DMatrix<f64>, r: &DVector<f64>, lambda: f64) -> Option<DVector<
         .fold(1.0, f64::max);
     dx /= scale;
     dx.iter().all(|d| d.is_finite()).then_some(dx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::correction::virtual_test::{Deviation, Response};
+
+    /// An evaluation with these target means and mean errors (N) for the six components.
+    fn evaluation(f: &CorrectionFactors, target: [f64; 6], error: [f64; 6]) -> Evaluation {
+        let deviations = std::array::from_fn(|k| Deviation {
+            component: Component::ALL[k],
+            mean_target: target[k],
+            mean_error: error[k],
+            percent: 100.0 * error[k] / target[k],
+        });
+        Evaluation {
+            factors: f.clone(),
+            j_pct: super::super::engine::figure_of_merit(&deviations),
+            deviations,
+            response: Response::with_capacity(0),
+        }
+    }
+
+    fn ln_factors(f: &CorrectionFactors) -> [f64; 4] {
+        std::array::from_fn(|i| get(f, i).ln())
+    }
+
+    /// The first model's step is (6.3) with c = 100 %: `-Delta E_i / 100` for each vertical
+    /// factor, and for the lateral and yaw factors `-s / 100` and `-d / 100`, s and d the
+    /// deviations (6.1) of the sum and the difference of the two lateral forces; a vertical
+    /// factor whose deviation is within epsilon is left alone.
+    #[test]
+    fn first_step_is_6_3_on_the_sum_and_the_difference() {
+        let target = [4.1e4, 1.8e5, -3.0e3, 9.0e3, -2.0e4, 2.0e4];
+        let error = [-2.0e3, 9.0e2, 4.0e2, -1.5e2, 0.0, 0.0];
+        let ev = evaluation(&NO_CORRECTION, target, error);
+        let r = partial_residuals(&ev);
+        let active = partial_active(&r, 1.0);
+        assert_eq!(active, [true, false, true, true], "{r}");
+        let dx = partial_step(&partial_model(&ev), &r, active);
+        let s = 100.0 * (error[2] + error[3]) / (target[2] + target[3]);
+        let d = 100.0 * (error[2] - error[3]) / (target[2] - target[3]);
+        let want = [-r[0] / 100.0, 0.0, -s / 100.0, -d / 100.0];
+        assert!(dx.amax() < MAX_LN_STEP, "{dx}");
+        for i in 0..4 {
+            assert!(
+                (dx[i] - want[i]).abs() < 1e-12,
+                "{i}: {} vs {}",
+                dx[i],
+                want[i]
+            );
+        }
+    }
+
+    /// A linear rig modelled on Table 6.1's case 10 (hard flange contact on the outer, right,
+    /// wheel; the measured deviations without correction; the lateral reference moving the sum
+    /// of the lateral forces, 2 % of it on the inner wheel, and the yaw reference moving the
+    /// inner wheel's force by only 0.69 of its target per unit of ln F, the outer's by the
+    /// opposite; each vertical force more than proportional to its reference, with cross terms):
+    /// the partial correction brings all four vertical and lateral deviations within epsilon
+    /// = 1 %. The first model's yaw entry for the inner wheel, `50 D / Y_l`, is 40 times the
+    /// rig's, so a correction that does not learn the model (or drives the difference of the
+    /// lateral forces, 2.9 % here, by a scalar factor) moves the inner deviation by a few points
+    /// per iteration and does not get there in 20.
+    #[test]
+    fn partial_correction_converges_on_a_linear_case_10() {
+        let target = [41_304.0, 181_547.0, 1_142.5, 63_254.0, -20_177.0, 19_546.0];
+        let e0 = [
+            -0.1155 * 41_304.0,
+            0.0263 * 181_547.0,
+            -898.0,
+            888.0,
+            0.0,
+            0.0,
+        ];
+        let sum = target[2] + target[3];
+        // d(error_k)/d(ln F_i), N.
+        let g = [
+            [1.82 * 41_304.0, -0.2 * 41_304.0, 0.0, 0.0],
+            [-0.1 * 181_547.0, 1.09 * 181_547.0, 0.0, 0.0],
+            [0.3 * 1_142.5, 0.0, 0.02 * sum, -0.69 * 1_142.5],
+            [-0.3 * 1_142.5, 0.0, 0.98 * sum, 0.69 * 1_142.5],
+        ];
+        let rig = |f: &CorrectionFactors| {
+            let x = ln_factors(f);
+            let mut error = e0;
+            for k in 0..4 {
+                error[k] += (0..4).map(|i| g[k][i] * x[i]).sum::<f64>();
+            }
+            Ok(evaluation(f, target, error))
+        };
+        let start = rig(&NO_CORRECTION).expect("start");
+        let opts = CorrectionOptions::default();
+        let mut seen = Vec::new();
+        let (iterations, last, converged) =
+            partial_with(rig, |_, ev| seen.push(ev.clone()), &start, &opts).expect("runs");
+        let d: Vec<f64> = last.deviations.iter().map(|d| d.percent).collect();
+        assert!(converged, "after {iterations}: {d:?}");
+        assert!(iterations < opts.max_iterations, "{iterations}");
+        assert!(d[..4].iter().all(|x| x.abs() <= opts.epsilon_pct), "{d:?}");
+        assert_eq!(seen.len(), iterations);
+        assert_eq!(last.factors.differential, 0.0);
+        // No factor moved by more than MAX_LN_STEP in one iteration.
+        let mut prev = ln_factors(&start.factors);
+        for ev in &seen {
+            let x = ln_factors(&ev.factors);
+            for i in 0..4 {
+                assert!(
+                    (x[i] - prev[i]).abs() <= MAX_LN_STEP + 1e-12,
+                    "{x:?} {prev:?}"
+                );
+            }
+            prev = x;
+        }
+    }
 }
