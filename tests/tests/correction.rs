@@ -10,7 +10,7 @@ use rig_controller::correction::references::{Balance, physical_based};
 use rig_controller::correction::targets::{
     Component, TargetOptions, Targets, case, simulate, simulate_case,
 };
-use rig_controller::correction::virtual_test::{Response, deviations, run_batch};
+use rig_controller::correction::virtual_test::{Response, deviations, run_batch, window};
 use rig_controller::run::BatchRun;
 use rig_plant::contact::Surface;
 use rig_plant::geometry::{GeometryTable, TableGrid};
@@ -336,31 +336,72 @@ fn pct(ev: &Evaluation) -> [f64; 6] {
 
 /// No correction (the physical-based references, the rollers turning together) reproduces the
 /// vertical loads best of the three components (Table 6.2, all four cases: 13.6 % at most
-/// against 58-108 % lateral) but leaves the lateral forces short of their targets on both wheels
-/// by more than 10 % (the sign pattern of Table 6.2's lateral rows in all four cases), and the
-/// longitudinal forces above their targets on both wheels (Table 6.2's longitudinal rows are
-/// all positive). Their size is not asserted: on case 5 the model's are about 4 % against the
-/// table's 59 % (noted on issue 7).
-fn check_no_correction(n: usize, none: &Evaluation) -> [f64; 6] {
+/// against 58-108 % lateral) and leaves the lateral forces more than 10 % off their targets;
+/// J above 20 %.
+fn check_no_correction_sizes(n: usize, none: &Evaluation) -> [f64; 6] {
     let d = pct(none);
     eprintln!("case {n}: no correction {d:?}, J {}", none.j_pct);
     let vertical = d[0].abs().max(d[1].abs());
     let lateral = d[2].abs().max(d[3].abs());
     assert!(vertical < lateral, "vertical {d:?}");
-    assert!(d[2] < 0.0 && d[3] < 0.0, "lateral {d:?}");
     assert!(lateral > 10.0, "lateral {d:?}");
-    assert!(d[4] > 0.0 && d[5] > 0.0, "longitudinal {d:?}");
     assert!(none.j_pct > 20.0, "J {}", none.j_pct);
     d
 }
 
-/// The three methods on one case (issue 7, point 7): partial correction brings the four
-/// vertical and lateral deviations within epsilon = 1 % (and leaves the speed difference
-/// alone); optimal correction brings J (6.5) to 2 % or less; a second engine (targets,
-/// preparation, all three methods) gives the same factors and deviations, to the bit.
-fn check_case(n: usize) {
+/// Table 6.2's signs without correction: the lateral forces short of their targets on both
+/// wheels (its lateral rows are negative in all four cases) and the longitudinal forces above
+/// them on both (its longitudinal rows are all positive). Their size is not asserted: on case 5
+/// the model's longitudinal deviations are about 4 % against the table's 59 %.
+fn check_no_correction_signs(none: &Evaluation) {
+    let d = pct(none);
+    assert!(d[2] < 0.0 && d[3] < 0.0, "lateral {d:?}");
+    assert!(d[4] > 0.0 && d[5] > 0.0, "longitudinal {d:?}");
+}
+
+/// The lateral actuator's reference is the targets' sum of the lateral forces (5.4.1) and its
+/// force regulator has an integral term, so without correction the rig reproduces the sum of
+/// the two lateral forces over the window (to 0.1 % of the larger lateral target; section
+/// 6.4.2: "the absolute deviations on the two wheels are nearly the same"): the wheels'
+/// absolute deviations are equal and opposite, and their deviations (6.1) in % have the same
+/// sign only where the two targets have opposite signs. Returns the target means (left, right).
+fn check_lateral_sum(n: usize, none: &Evaluation) -> (f64, f64) {
+    let (l, r) = (
+        &none.deviations[Component::LateralLeft.index()],
+        &none.deviations[Component::LateralRight.index()],
+    );
+    let scale = l.mean_target.abs().max(r.mean_target.abs());
+    eprintln!(
+        "case {n}: lateral targets {:.1} / {:.1} N, rig minus target {:.1} / {:.1} N, of the sum {:.2} N",
+        l.mean_target,
+        r.mean_target,
+        l.mean_error,
+        r.mean_error,
+        l.mean_error + r.mean_error
+    );
+    assert!(
+        (l.mean_error + r.mean_error).abs() <= 1e-3 * scale,
+        "sum: {l:?} {r:?}"
+    );
+    let same_sign = l.percent.signum() == r.percent.signum();
+    let opposite_targets = l.mean_target.signum() != r.mean_target.signum();
+    assert_eq!(same_sign, opposite_targets, "{l:?} {r:?}");
+    (l.mean_target, r.mean_target)
+}
+
+/// The three methods on one case (issue 7, point 7): `check_none` on the no-correction run and
+/// the targets' mean angle of attack over the window of (6.1);
+/// partial correction brings the four vertical and lateral deviations within epsilon = 1 % (and
+/// leaves the speed difference alone); optimal correction brings J (6.5) to 2 % or less; a
+/// second engine (targets, preparation, all three methods) gives the same factors and
+/// deviations, to the bit.
+fn check_case(n: usize, check_none: impl Fn(&Evaluation, f64)) {
     let run = |n: usize| {
+        let wall = std::time::Instant::now();
         let engine = case_engine(n);
+        let ready = wall.elapsed().as_secs_f64();
+        let t = engine.targets();
+        let aoa = Targets::mean(&t.angle_of_attack, window(t));
         let opts = CorrectionOptions {
             progress: Some(format!("case {n}")),
             ..CorrectionOptions::default()
@@ -368,10 +409,15 @@ fn check_case(n: usize) {
         let none = correct(&engine, Method::None, &opts).expect("none");
         let partial = correct(&engine, Method::Partial, &opts).expect("partial");
         let optimal = correct(&engine, Method::Optimal, &opts).expect("optimal");
-        (none, partial, optimal)
+        eprintln!(
+            "case {n}: wall time: targets, tables and preparation {ready:.1} s, partial {:.1} s, optimal {:.1} s",
+            partial.wall_s, optimal.wall_s
+        );
+        (none, partial, optimal, aoa)
     };
-    let (none, partial, optimal) = run(n);
-    let d0 = check_no_correction(n, &none.after);
+    let (none, partial, optimal, aoa) = run(n);
+    check_none(&none.after, aoa);
+    let d0 = pct(&none.after);
     let f = &none.after.factors;
     assert_eq!(
         (f.vertical_left, f.lateral, f.differential),
@@ -380,8 +426,8 @@ fn check_case(n: usize) {
 
     let p = pct(&partial.after);
     eprintln!(
-        "case {n}: partial {p:?} after {} iterations",
-        partial.iterations
+        "case {n}: partial {p:?} after {} iterations, factors {:?}",
+        partial.iterations, partial.after.factors
     );
     assert!(partial.converged);
     for (k, d) in p.iter().enumerate().take(4) {
@@ -401,51 +447,89 @@ fn check_case(n: usize) {
     let j = pct(o).iter().map(|d| d * d).sum::<f64>().sqrt();
     assert_eq!(j, o.j_pct);
 
-    let (none2, partial2, optimal2) = run(n);
+    let (none2, partial2, optimal2, _) = run(n);
     assert_eq!(pct(&none2.after), d0);
     assert_eq!(partial2.after.factors, partial.after.factors);
     assert_eq!(pct(&partial2.after), p);
+    assert_eq!(partial2.iterations, partial.iterations);
     assert_eq!(optimal2.after.factors, o.factors);
     assert_eq!(pct(&optimal2.after), pct(o));
     assert_eq!(optimal2.plant_runs, optimal.plant_runs);
 }
 
+/// Case 5 (4.82 mm cant deficiency): no correction with Table 6.2's sizes and signs, the
+/// lateral targets of opposite signs (inner wheel outwards, outer inwards), then the three
+/// methods.
 #[test]
 fn case_5_no_partial_and_optimal_correction() {
-    check_case(5);
+    check_case(5, |none, _| {
+        check_no_correction_sizes(5, none);
+        let (yl, yr) = check_lateral_sum(5, none);
+        assert!(yl < 0.0 && yr > 0.0, "{yl} {yr}");
+        check_no_correction_signs(none);
+    });
 }
 
-/// Case 10 (456 mm cant deficiency) without correction, against Table 6.2's pattern. Known gap:
-/// the wheelset runs in hard flange contact on the outer (right) wheel; with the plants'
-/// two-point contact it runs steady on the track (`plant_model/tests/track_curves.rs`,
-/// `flange_contact_is_steady_in_every_full_curve`), and the deviations are vertical -11.6 / +2.6 %,
-/// lateral -78.7 / +1.4 %, longitudinal -10.0 / -10.1 % (left / right; J 80.8 %; Table 6.2:
-/// 3.1 / -13.6, -8.1 / -80.7, 33.6 / 33.9 %). The lateral actuator controls the sum of the
-/// lateral forces only (section 6.4), and in hard flange contact the flange takes it: the
-/// outer wheel reaches its target, the inner one's creep force falls short. The longitudinal
-/// forces come out below their targets where Table 6.2 has them above: not explained yet.
+/// Case 10 (456 mm cant deficiency) against Table 6.2's signs. The wheelset runs in hard flange
+/// contact on the outer (right) wheel of the left-hand curve. Without correction (left / right):
+/// vertical -11.6 / +2.6 %, lateral -78.6 / +1.4 %, longitudinal -10.0 / -10.1 %, J 80.8 %
+/// (Table 6.2: 3.1 / -13.6, -8.1 / -80.7, 33.6 / 33.9 %, J 95.2 %; with the table's left and
+/// right read as outer and inner, as its case 1 and the text's "outer 6 %, inner 40 %" of
+/// section 6.4.2 suggest, the vertical and the inner lateral deviations agree with ours within
+/// about 2 points: outer vertical 3.1 / 2.6, inner -13.6 / -11.6, inner lateral -80.7 / -78.6).
+///
+/// The lateral signs: the rig reproduces the sum of the lateral forces
+/// (`check_lateral_sum`, -898 and +888 N), and both targets point to the curve centre (inner
+/// 1.14 kN, outer 63.3 kN): the target vehicle's half-bogie is held in yaw by one wheelset's
+/// stiffness (`TrackOptions::for_rig`), so the flange's longitudinal couple (-20.2 / +19.5 kN)
+/// turns the wheelset past radial (angle of attack +0.68 mrad, front towards the inner rail)
+/// and the inner wheel's lateral creep force points inwards too. With two targets of the same
+/// sign the two deviations in % have opposite signs; Table 6.2's are of opposite-sign targets
+/// (a leading wheelset under-radial in a stiff bogie, creep forces outwards).
+///
+/// The longitudinal signs: on track the inner wheel slides (X 20.2 kN on N 41.3 kN, 0.49 of
+/// it at friction coefficient 0.5; longitudinal creepage 8.7e-3), so its force is friction
+/// limited, and the outer wheel's is the opposite (the free wheelset's spin balance). The rig's
+/// larger inner creepage (1.55e-2; section 6.4.2's two reasons for its positive deviations:
+/// the rollers turn together, so the track's different rolling distances of the two wheels
+/// are missing, and the roller's radius varies with the contact point) cannot raise a
+/// saturated force: the rig's inner wheel carries 11.6 % less load, and the couple is 10 %
+/// below its target. Table 6.2's 34 % above is of a couple below saturation.
 #[test]
-#[ignore = "known gap: the outer lateral (+1.4 %) and both longitudinal (-10 %) deviations have the other sign than Table 6.2's"]
+#[ignore = "the model's case 10 has lateral targets of one sign (outer +1.4 %, inner -78.6 %) and a friction-limited longitudinal couple (-10 %): not Table 6.2's signs (doc)"]
 fn case_10_no_correction() {
     let engine = case_engine(10);
     let none = correct(&engine, Method::None, &CorrectionOptions::default()).expect("none");
-    check_no_correction(10, &none.after);
+    check_no_correction_sizes(10, &none.after);
+    check_lateral_sum(10, &none.after);
+    check_no_correction_signs(&none.after);
 }
 
-/// Known gap: on the two-point contact the methods run without alarms, but partial correction
-/// does not converge within its 20 iterations: the vertical and the outer lateral
-/// deviations are within 0.5 % from the second iteration, the inner lateral one falls from
-/// -78.7 % by about 1.5 points per iteration (-24.8 % after 20). Its drivers are the deviations
-/// of the sum and the difference of the two lateral forces (module doc of `correct`), each
-/// relative to the sum or difference of the targets: with the outer flange's large target they
-/// stay small while the inner wheel's own deviation is large, so the steps are small. Optimal
-/// correction reaches J 0.63 % in 12 plant runs (inner lateral +0.61 %, the rest within
-/// 0.1 %). The test also fails at its first step, the no-correction pattern of Table 6.2
-/// (`case_10_no_correction`).
+/// Case 10 (hard flange contact on the outer wheel): no correction with Table 6.2's sizes and
+/// the causes of its other signs (`case_10_no_correction`): the lateral sum reproduced, both
+/// lateral targets pointing to the curve centre with the wheelset's front turned towards the
+/// inner rail; the inner wheel's longitudinal force within 5 % of friction saturation on the
+/// track and on the rig (its vertical force is its normal load on the tread to 0.1 %), so the
+/// couple falls with the inner wheel's load. Then the three methods.
 #[test]
-#[ignore = "known gap: partial correction leaves the inner lateral deviation at -24.8 % after 20 iterations"]
 fn case_10_partial_and_optimal_correction() {
-    check_case(10);
+    let mu = differential_rig().config.contact.friction_coefficient;
+    check_case(10, |none, aoa| {
+        let d = check_no_correction_sizes(10, none);
+        let (yl, yr) = check_lateral_sum(10, none);
+        assert!(yl > 0.0 && yr > 0.0, "{yl} {yr}");
+        assert!(aoa > 0.0, "angle of attack {aoa}");
+        let (q, x) = (
+            &none.deviations[Component::VerticalLeft.index()],
+            &none.deviations[Component::LongitudinalLeft.index()],
+        );
+        let track = x.mean_target.abs() / (mu * q.mean_target);
+        let on_rig = (x.mean_target + x.mean_error).abs() / (mu * (q.mean_target + q.mean_error));
+        eprintln!("case 10: inner |X| / (mu Q): track {track:.4}, rig {on_rig:.4}");
+        assert!((0.95..=1.0).contains(&track), "track {track}");
+        assert!((0.95..=1.0).contains(&on_rig), "rig {on_rig}");
+        assert!(d[0] < 0.0 && d[4] < 0.0 && d[5] < 0.0, "{d:?}");
+    });
 }
 
 /// `rig correct` on targets from a CSV: the test file it writes loads and replays the corrected
