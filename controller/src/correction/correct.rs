@@ -11,12 +11,13 @@
 //! the four deviations Delta E_1..Delta E_4 (6.1) (vertical and lateral, left and right) in the
 //! four ln F_i:
 //!
-//! `M_AA dx_A = -Delta E_A`, `dx_i = 0` for i not in A,
+//! `M_AA dx_A = -Delta E_A`, `dx_i = 0` for i not in A
+//! (the least-squares solution where `M_AA` is singular),
 //!
 //! A the factors (6.3) changes: a vertical factor while its own |Delta E| > epsilon, the lateral
 //! and yaw factors while either lateral |Delta E| > epsilon (the `max(Delta E_3, Delta E_4)` of
 //! (6.4)). The whole step is shortened so that no |dx_i| exceeds [`MAX_LN_STEP`], and halved
-//! while the supervisor stops its virtual test ([`MAX_BACKTRACKS`] times at most). It ends when
+//! while the supervisor stops its virtual test (`MAX_BACKTRACKS` = 4 times at most). It ends when
 //! |Delta E_k| <= epsilon for k = 1..4, or after [`CorrectionOptions::max_iterations`].
 //!
 //! With a diagonal M this is (6.3): `F_{i,j+1} = exp(-Delta E_i / c_i)` with `a = e`,
@@ -49,6 +50,13 @@
 //! themselves the step is Newton's on the pair, and the model measures the yaw factor's real
 //! (weak) effect on the inner wheel: case 10 converges in 9 iterations, at most
 //! [`MAX_LN_STEP`] per iteration on a yaw factor that ends near 0.32.
+//!
+//! A limit: every factor is `exp(...) > 0`, as (6.3)'s powers are, so no reference changes its
+//! sign. On the shipped rig (rollers rigidly coupled) cases 1 and 11 of Table 6.1 need the yaw
+//! reference of the other sign (optimal correction over the four factors ends on yaw factors
+//! -2.53 and -0.56), and partial correction stops after its 20 iterations with the yaw factor
+//! near 0.03 and the inner lateral deviation at -41.8 % and -19.4 %; the other 13 cases
+//! converge (1 to 15 iterations).
 //!
 //! # Optimal correction (6.5)
 //!
@@ -652,9 +660,8 @@ mod tests {
     /// opposite; each vertical force more than proportional to its reference, with cross terms):
     /// the partial correction brings all four vertical and lateral deviations within epsilon
     /// = 1 %. The first model's yaw entry for the inner wheel, `50 D / Y_l`, is 40 times the
-    /// rig's, so a correction that does not learn the model (or drives the difference of the
-    /// lateral forces, 2.9 % here, by a scalar factor) moves the inner deviation by a few points
-    /// per iteration and does not get there in 20.
+    /// rig's, so a correction that does not learn the model moves the inner deviation by a few
+    /// points per iteration and leaves it at -46 % after 20.
     #[test]
     fn partial_correction_converges_on_a_linear_case_10() {
         let target = [41_304.0, 181_547.0, 1_142.5, 63_254.0, -20_177.0, 19_546.0];
