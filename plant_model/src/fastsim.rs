@@ -240,7 +240,7 @@ pub fn fastsim(
         // Finite and non-negative (NaN fails both comparisons), counted branch-free.
         let bad = patch.p[i][..patch.elements()]
             .iter()
-            .fold(0u32, |n, &p| n + u32::from(!(p >= 0.0 && p <= f64::MAX)));
+            .fold(0u32, |n, &p| n + u32::from(!(0.0..=f64::MAX).contains(&p)));
         if bad > 0 {
             return Err(FastsimError::Patch(
                 "pressure must be finite and non-negative",
