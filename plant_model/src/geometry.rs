@@ -1562,7 +1562,14 @@ impl GeometryTable {
     /// [`GeometryTable::lookup`] of the first `N` packed scalars.
     #[inline]
     fn lookup_n<const N: usize>(&self, y: f64, psi: f64) -> TableEntry {
-        let c = self.corners(&self.locate(y, psi));
+        self.entry_n::<N>(&self.locate(y, psi))
+    }
+
+    /// The entry of the first `N` packed scalars blended over the cell `at` (the others left
+    /// at their defaults).
+    #[inline(always)]
+    fn entry_n<const N: usize>(&self, at: &CellAt) -> TableEntry {
+        let c = self.corners(at);
         let mut v = [0.0; N];
         for (k, x) in v.iter_mut().enumerate() {
             *x = c.blend(k);
@@ -1607,12 +1614,7 @@ impl GeometryTable {
     /// differences are formed from four more lookups, as before. Allocation-free.
     pub fn lookup_with_slopes(&self, y: f64, psi: f64, h: f64) -> (TableEntry, [f64; 2], [f64; 2]) {
         let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
-        let c = self.corners(&at);
-        let mut v = [0.0; NF];
-        for (k, x) in v.iter_mut().enumerate() {
-            *x = c.blend(k);
-        }
-        (unpack(&v, self.surface == Surface::Rail), dh, dphi)
+        (self.entry_n::<NF>(&at), dh, dphi)
     }
 
     /// [`GeometryTable::lookup_with_slopes`] of the primary points only: the entry's candidates
@@ -1625,12 +1627,7 @@ impl GeometryTable {
         h: f64,
     ) -> (TableEntry, [f64; 2], [f64; 2]) {
         let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
-        let c = self.corners(&at);
-        let mut v = [0.0; NP];
-        for (k, x) in v.iter_mut().enumerate() {
-            *x = c.blend(k);
-        }
-        (unpack(&v, self.surface == Surface::Rail), dh, dphi)
+        (self.entry_n::<NP>(&at), dh, dphi)
     }
 
     /// [`GeometryTable::lookup_with_slopes`] of the primary points and of the candidates' gaps
@@ -1645,12 +1642,8 @@ impl GeometryTable {
         h: f64,
     ) -> (TableEntry, [f64; 2], [f64; 2], CellAt) {
         let (at, dh, dphi) = self.locate_with_slopes(y, psi, h);
+        let mut e = self.entry_n::<NP>(&at);
         let c = self.corners(&at);
-        let mut v = [0.0; NP];
-        for (k, x) in v.iter_mut().enumerate() {
-            *x = c.blend(k);
-        }
-        let mut e = unpack(&v, self.surface == Surface::Rail);
         for k in 0..NCAND {
             for (m, cand) in [
                 (k, &mut e.right_candidates[k]),
