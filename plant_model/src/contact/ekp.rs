@@ -14,7 +14,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, StripSet, check_inputs, find_penetration, radius_at,
+    ContactError, Curve, FORCE_TOL, MAX_PATCHES, Material, StripSet, check_inputs,
+    find_penetration, radius_at,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -22,6 +23,9 @@ use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 pub const EPSILON: f64 = 0.5;
 /// Compression coefficient alpha of (3.14) and (3.17).
 pub const ALPHA: f64 = 0.01;
+
+/// Newton steps of the strip edges stop below this step, m ([`Yawed::strip_ends`]).
+const NEWTON_STEP: f64 = 1e-9;
 
 /// Section samples at or above this gap lie beyond a profile (the geometry's far sentinel of
 /// 1 m): no contact can reach them.
@@ -80,9 +84,10 @@ impl Yawed {
             let (h, _) = arc_height(radius_at(&r_roller, rail, y0), -y * sin);
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
         }
+        let f = Curve::new(&s.y0, v);
         let mut yawed = Yawed {
             sec: Sections {
-                f: Curve::new(&s.y0, v),
+                f: f.clone(),
                 r_wheel: Curve::new(&s.y0, s.r_wheel),
                 r_roller,
                 rail,
@@ -90,7 +95,7 @@ impl Yawed {
             z_rail,
             sin,
             cos,
-            f_width: Curve::new(&s.y0, v),
+            f_width: f.clone(),
         };
         if s.psi != 0.0 {
             let mut w = v;
@@ -150,7 +155,8 @@ impl Yawed {
                 break;
             }
             x = (x - step).clamp(-xmax, xmax);
-            if step.abs() < 1e-12 {
+            // the floor is stationary in x: an error e of x is one of curv e^2 in the floor
+            if step.abs() < NEWTON_STEP {
                 break;
             }
         }
@@ -199,6 +205,15 @@ impl Yawed {
     /// g may be negative on a yawed strip that dips below its lateral section
     /// ([`Yawed::strip_floor`]): both solutions then lie on the same side of x = 0.
     fn strip_ends(&self, y: f64, g: f64) -> (f64, f64) {
+        if self.sin == 0.0 {
+            self.strip_ends_unyawed(y, g)
+        } else {
+            self.strip_ends_newton(y, g)
+        }
+    }
+
+    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw).
+    fn strip_ends_newton(&self, y: f64, g: f64) -> (f64, f64) {
         if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
@@ -234,7 +249,10 @@ impl Yawed {
                     break;
                 }
                 *x = xs - step;
-                if step.abs() < 1e-13 {
+                // Newton's error after a step is about |val''/(2 val')| step^2 < step^2 / x
+                // (the circles' curvature over the slope): below 1e-9 m the end is exact to
+                // rounding
+                if step.abs() < NEWTON_STEP {
                     break;
                 }
             }
@@ -246,6 +264,33 @@ impl Yawed {
         } else {
             (0.0, 0.0)
         }
+    }
+
+    /// [`Yawed::strip_ends`] at zero yaw: (3.10) with the two rolling circles in one plane,
+    /// `R_cw - sqrt(R_cw^2 - x^2) + R_cr - sqrt(R_cr^2 - x^2) = g`, in closed form. With
+    /// `p = sqrt(R_cw^2 - x^2)` and `q = sqrt(R_cr^2 - x^2)`, `p + q = C = R_cw + R_cr - g` and
+    /// `p^2 - q^2 = R_cw^2 - R_cr^2` give `R_cw - p = g (2 R_cr - g) / (2 C)` without
+    /// cancellation, and `x^2 = (R_cw - p)(R_cw + p)`; on the rail (R_cr infinite)
+    /// `R_cw - p = g`. The strip is symmetric about x = 0.
+    fn strip_ends_unyawed(&self, y: f64, g: f64) -> (f64, f64) {
+        if g <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let rcw = self.sec.r_wheel.linear(y);
+        let k0 = self.z_rail.index(y);
+        let rcr = self.roller_radius_at(k0, y);
+        let below = if rcr.is_finite() {
+            g * (2.0 * rcr - g) / (2.0 * (rcw + rcr - g))
+        } else {
+            g
+        };
+        // as the Newton search, which clamps x to half the wheel radius
+        let x2 = (below * (2.0 * rcw - below)).min(0.25 * rcw * rcw);
+        if x2.is_nan() || x2 <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let x = x2.sqrt();
+        (-x, x)
     }
 }
 
@@ -612,27 +657,29 @@ pub fn solve(
     material: &Material,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    solve_with_strips(sections, normal_force, material, STRIPS, out)
+    solve_with_strips(sections, normal_force, material, STRIPS, FORCE_TOL, out)
 }
 
-/// The EKP model with `strips` strips per patch (2..=[`STRIPS`], clamped), 50 elements each.
+/// The EKP model with `strips` strips per patch (2..=[`STRIPS`], clamped), 50 elements each,
+/// the approach found to the relative force tolerance `force_tol` ([`FORCE_TOL`] by default).
 pub fn solve_with_strips(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     strips: usize,
+    force_tol: f64,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
         return Ok(0);
     }
     let yawed = Yawed::new(sections);
+    let guess = hertz_guess(sections, normal_force, material);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
-    let guess = hertz_guess(sections, normal_force, material);
-    let delta = find_penetration(normal_force, guess, |delta| {
+    let delta = find_penetration(normal_force, guess, force_tol, |delta| {
         force_at(
             &yawed, material, delta, strips, &mut ivs, &mut sets, &mut p0, &mut count,
         )
@@ -648,6 +695,47 @@ mod tests {
     /// `y^2 / (2 r_r)` (rail, or a roller of radius s0), at yaw psi.
     fn sections(r_w_lat: f64, r_r_lat: f64, surface: Surface, psi: f64) -> LocalSections {
         super::super::normal::tests::quadratic(r_w_lat, r_r_lat, surface, psi)
+    }
+
+    /// At zero yaw the closed form of the strip edges gives the Newton search's edges: the
+    /// S1002 wheel on UIC60 rail and on 1.0 m and 0.5 m rollers, strips across the window,
+    /// interpenetrations from 1 um to 1 mm. Newton's steps stop below 1e-9 m with an error of
+    /// order step^2 / x, so the two differ by the rounding of Newton's residual
+    /// `R_cw - sqrt(R_cw^2 - x^2) + ...`, which cancels to about eps R_cw (R_cw <= 0.5 m): an
+    /// edge error of eps R_cw^2 / x (1e-11 relative at x = 1 mm, the closed form has none).
+    #[test]
+    fn unyawed_strip_ends_in_closed_form_equal_the_newton_search() {
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
+        let mut worst = 0.0_f64;
+        for surface in [
+            Surface::Rail,
+            Surface::Roller { radius: 1.0 },
+            Surface::Roller { radius: 0.5 },
+        ] {
+            let c = g
+                .solve(2e-3, 0.0, Roll::Equilibrium, surface)
+                .expect("geometry");
+            for side in [Side::Right, Side::Left] {
+                let y = Yawed::new(&g.primary_sections(&c, side, surface));
+                for k in 0..=40 {
+                    let t = -15e-3 + k as f64 * 0.75e-3;
+                    for gap in [1e-6, 2e-5, 1e-4, 1e-3] {
+                        let (a0, b0) = y.strip_ends_newton(t, gap);
+                        let (a1, b1) = y.strip_ends_unyawed(t, gap);
+                        assert!(b0 > 0.0 && a0 < 0.0, "{a0} {b0}");
+                        assert_eq!(a1, -b1);
+                        // Newton's residual `R_cw - w + ...` cancels to rounding of R_cw:
+                        // its edges carry `eps R_cw` over the slope `x / R_cw`
+                        let scale = 4.0 * f64::EPSILON * 0.25 / b0;
+                        worst = worst.max((b1 - b0).abs().max((a1 - a0).abs()) / scale);
+                    }
+                    assert_eq!(y.strip_ends_unyawed(t, 0.0), (0.0, 0.0));
+                    assert_eq!(y.strip_ends_unyawed(t, -1e-5), (0.0, 0.0));
+                }
+            }
+        }
+        assert!(worst <= 1.0, "difference {worst:e} of the rounding bound");
     }
 
     /// The dip of a yawed strip below its lateral section, against the parabola by hand: on the
@@ -751,63 +839,69 @@ mod tests {
     /// evaluations.) Bounds: the measured counts.
     #[test]
     fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
-        use super::super::normal::find_penetration;
+        use super::super::normal::{REALTIME_FORCE_TOL, find_penetration};
         use crate::geometry::{Roll, Side};
         let g = crate::geometry::tests::geometry();
         let m = Material::STEEL;
         let strips = super::super::normal::REALTIME_STRIPS;
-        let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
-        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
-            for k in 0..=12 {
-                let dy = -1e-3 + k as f64 * 0.5e-3;
-                for psi in [0.0, 0.025] {
-                    let c = g
-                        .solve(dy, psi, Roll::Equilibrium, surface)
-                        .expect("geometry");
-                    for side in [Side::Right, Side::Left] {
-                        let s = g.primary_sections(&c, side, surface);
-                        let yawed = Yawed::new(&s);
-                        for n in [60e3, 100e3] {
-                            let mut ivs = [Interval::default(); MAX_PATCHES];
-                            let mut sets = [StripSet::EMPTY; MAX_PATCHES];
-                            let mut p0 = [0.0; MAX_PATCHES];
-                            let mut count = 0usize;
-                            let mut force = |d: f64| {
-                                force_at(
-                                    &yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0, &mut count,
-                                )
-                                .expect("force")
-                            };
-                            let guess = hertz_guess(&s, n, &m);
-                            let mut calls = 0;
-                            let d = find_penetration(n, guess, |d| {
-                                calls += 1;
-                                Ok(force(d))
-                            })
-                            .expect("search");
-                            // N within the tolerance, or the upper side of a jump across it
-                            assert!(force(d) / n > 1.0 - 1e-5, "carries N");
-                            let d_ref = smallest_root_by_fine_march(n, 0.5 * d, &mut force);
-                            cases += 1;
-                            evals += calls;
-                            // a larger penetration than the smallest root (a smaller one is a
-                            // crossing that the fine march stepped over)
-                            if d / d_ref - 1.0 > 1e-4 {
-                                misses += 1;
-                                eprintln!(
-                                    "{surface:?} dy {dy:.1e} psi {psi} {side:?} {n} N: {d:.4e} m, \
+        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 99.0)] {
+            let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
+            for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+                for k in 0..=12 {
+                    let dy = -1e-3 + k as f64 * 0.5e-3;
+                    for psi in [0.0, 0.025] {
+                        let c = g
+                            .solve(dy, psi, Roll::Equilibrium, surface)
+                            .expect("geometry");
+                        for side in [Side::Right, Side::Left] {
+                            let s = g.primary_sections(&c, side, surface);
+                            let yawed = Yawed::new(&s);
+                            for n in [60e3, 100e3] {
+                                let mut ivs = [Interval::default(); MAX_PATCHES];
+                                let mut sets = [StripSet::EMPTY; MAX_PATCHES];
+                                let mut p0 = [0.0; MAX_PATCHES];
+                                let mut count = 0usize;
+                                let mut force = |d: f64| {
+                                    force_at(
+                                        &yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0,
+                                        &mut count,
+                                    )
+                                    .expect("force")
+                                };
+                                let guess = hertz_guess(&s, n, &m);
+                                let mut calls = 0;
+                                let d = find_penetration(n, guess, tol, |d| {
+                                    calls += 1;
+                                    Ok(force(d))
+                                })
+                                .expect("search");
+                                // N within the tolerance, or the upper side of a jump across it
+                                assert!(force(d) / n > 1.0 - tol, "carries N");
+                                let d_ref = smallest_root_by_fine_march(n, 0.5 * d, &mut force);
+                                cases += 1;
+                                evals += calls;
+                                // a larger penetration than the smallest root (a smaller one is a
+                                // crossing that the fine march stepped over)
+                                if d / d_ref - 1.0 > tol.max(1e-4) {
+                                    misses += 1;
+                                    eprintln!(
+                                        "{surface:?} dy {dy:.1e} psi {psi} {side:?} {n} N: {d:.4e} m, \
                                      smallest root {d_ref:.4e} m"
-                                );
+                                    );
+                                }
                             }
                         }
                     }
                 }
             }
+            let per_solve = evals as f64 / cases as f64;
+            eprintln!(
+                "tolerance {tol:e}: {cases} cases: {misses} off the smallest root, \
+             {per_solve:.2} evaluations"
+            );
+            assert_eq!(cases, 208);
+            assert_eq!(misses, 0, "{misses} of {cases} above the smallest root");
+            assert!(per_solve <= bound, "{per_solve} evaluations per solve");
         }
-        let per_solve = evals as f64 / cases as f64;
-        eprintln!("{cases} cases: {misses} off the smallest root, {per_solve:.2} evaluations");
-        assert_eq!(cases, 208);
-        assert_eq!(misses, 0, "{misses} of {cases} above the smallest root");
-        assert!(per_solve <= 5.5, "{per_solve} evaluations per solve");
     }
 }

@@ -13,8 +13,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, StripSet, check_inputs, find_penetration, kp_p0,
-    radius_at, scale_pressure,
+    ContactError, Curve, FORCE_TOL, MAX_PATCHES, Material, StripSet, check_inputs,
+    find_penetration, kp_p0, radius_at, scale_pressure,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface, hertz};
 
@@ -237,16 +237,27 @@ pub fn solve_with_epsilon(
     epsilon: f64,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    solve_with_epsilon_strips(sections, normal_force, material, epsilon, STRIPS, out)
+    solve_with_epsilon_strips(
+        sections,
+        normal_force,
+        material,
+        epsilon,
+        STRIPS,
+        FORCE_TOL,
+        out,
+    )
 }
 
-/// As [`solve_with_epsilon`] with `strips` strips per patch (2..=[`STRIPS`], clamped).
+/// As [`solve_with_epsilon`] with `strips` strips per patch (2..=[`STRIPS`], clamped) and the
+/// approach found to the relative force tolerance `force_tol` ([`FORCE_TOL`] by default).
+#[allow(clippy::too_many_arguments)]
 pub fn solve_with_epsilon_strips(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     epsilon: f64,
     strips: usize,
+    force_tol: f64,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
@@ -261,7 +272,7 @@ pub fn solve_with_epsilon_strips(
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
     let guess = hertz_guess(sections, normal_force, material);
-    let delta = find_penetration(normal_force, guess, |delta| {
+    let delta = find_penetration(normal_force, guess, force_tol, |delta| {
         let delta0 = epsilon * delta;
         count = intervals(&sec.f, delta0, &mut ivs)?;
         for c in 0..count {

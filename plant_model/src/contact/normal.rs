@@ -151,6 +151,14 @@ impl Discretisation {
         }
     }
 
+    /// Relative tolerance of the normal force in the search for the approach (KP, EKP).
+    pub fn force_tolerance(self) -> f64 {
+        match self {
+            Discretisation::Full => FORCE_TOL,
+            Discretisation::RealTime => REALTIME_FORCE_TOL,
+        }
+    }
+
     /// Strips and elements per strip of the Hertzian ellipse handed to FASTSIM.
     pub fn hertz_grid(self) -> (usize, usize) {
         match self {
@@ -192,9 +200,17 @@ pub fn solve_normal_with(
             material,
             kp::EPSILON,
             strips,
+            discretisation.force_tolerance(),
             out,
         ),
-        NormalModel::Ekp => ekp::solve_with_strips(sections, normal_force, material, strips, out),
+        NormalModel::Ekp => ekp::solve_with_strips(
+            sections,
+            normal_force,
+            material,
+            strips,
+            discretisation.force_tolerance(),
+            out,
+        ),
     }
 }
 
@@ -726,6 +742,7 @@ pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
 pub(crate) fn find_penetration<F>(
     target: f64,
     delta_guess: f64,
+    rel_tol: f64,
     mut force: F,
 ) -> Result<f64, ContactError>
 where
@@ -740,7 +757,7 @@ where
         *evals += 1;
         force(d)
     };
-    let converged = |n: f64| n > 0.0 && ((n / target) - 1.0).abs() < REL_TOL;
+    let converged = |n: f64| n > 0.0 && ((n / target) - 1.0).abs() < rel_tol;
     let guess = if delta_guess.is_finite() && delta_guess > 0.0 {
         delta_guess.min(DELTA_MAX)
     } else {
@@ -866,8 +883,14 @@ const START: f64 = 0.85;
 const START_ABOVE: f64 = 0.7;
 /// Largest step ratio of the upward march of [`find_penetration`].
 const STEP: f64 = 1.08;
-/// Relative tolerance of the force at the penetration [`find_penetration`] returns.
-const REL_TOL: f64 = 1e-5;
+/// Relative tolerance of the force at the penetration [`find_penetration`] returns, for
+/// [`Discretisation::Full`]. The pressure is scaled to the normal force afterwards in every
+/// case, so the tolerance sets only how closely the patch's shape belongs to that force.
+pub const FORCE_TOL: f64 = 1e-5;
+/// As [`FORCE_TOL`] for [`Discretisation::RealTime`]: the approach within about 7e-4 of its
+/// root, the patch's lengths within about 4e-4, far inside that discretisation's own error
+/// against [`Discretisation::Full`] (`realtime_discretisation_error_against_50x50`).
+pub const REALTIME_FORCE_TOL: f64 = 1e-3;
 const MAX_EVAL: usize = 80;
 /// Largest penetration [`find_penetration`] tries, m.
 const DELTA_MAX: f64 = 0.02;
@@ -1017,7 +1040,7 @@ pub(crate) mod tests {
             4.0 * r2,
         ] {
             let mut last = 0.0;
-            let d = find_penetration(N, guess, |d| {
+            let d = find_penetration(N, guess, FORCE_TOL, |d| {
                 last = d;
                 Ok(law(d))
             })
@@ -1039,7 +1062,7 @@ pub(crate) mod tests {
         };
         for guess in [10.0e-6, 49.0e-6, 51.0e-6, 200.0e-6] {
             let mut last = 0.0;
-            let d = find_penetration(N, guess, |d| {
+            let d = find_penetration(N, guess, FORCE_TOL, |d| {
                 last = d;
                 Ok(jump(d))
             })
@@ -1317,7 +1340,7 @@ pub(crate) mod tests {
         let mut run = |s: &LocalSections, n: f64, d: Option<Discretisation>| {
             let k = match d {
                 Some(d) => solve_normal_with(NormalModel::Ekp, s, n, &Material::STEEL, d, &mut buf),
-                None => ekp::solve_with_strips(s, n, &Material::STEEL, 45, &mut buf),
+                None => ekp::solve_with_strips(s, n, &Material::STEEL, 45, FORCE_TOL, &mut buf),
             }
             .ok()?;
             let area: f64 = buf[..k].iter().map(|p| p.area).sum();
