@@ -14,8 +14,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, FORCE_TOL, MAX_PATCHES, Material, StripSet, check_inputs,
-    find_penetration, radius_at,
+    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs, find_penetration,
+    radius_at,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -461,11 +461,11 @@ fn ekp_strips(
     iv: &Interval,
     mode: GMode,
     delta: f64,
-    strips: usize,
+    res: Resolution,
     set: &mut StripSet,
 ) {
     let f = &y.sec.f;
-    set.place(iv.ya, iv.yb, strips);
+    set.place(iv.ya, iv.yb, res);
     let n = set.n;
     let mut g = [0.0; STRIPS];
     let mut h = [0.0; STRIPS];
@@ -619,7 +619,7 @@ fn force_at(
     yawed: &Yawed,
     material: &Material,
     delta: f64,
-    strips: usize,
+    res: Resolution,
     ivs: &mut [Interval; MAX_PATCHES],
     sets: &mut [StripSet; MAX_PATCHES],
     p0: &mut [f64; MAX_PATCHES],
@@ -636,7 +636,7 @@ fn force_at(
                     &ivs[c],
                     GMode::Shift { delta0 },
                     delta,
-                    strips,
+                    res,
                     &mut sets[c],
                 );
             }
@@ -644,7 +644,7 @@ fn force_at(
         WidthCase::Corrected(iv, mode) => {
             *count = 1;
             ivs[0] = iv;
-            ekp_strips(yawed, &iv, mode, delta, strips, &mut sets[0]);
+            ekp_strips(yawed, &iv, mode, delta, res, &mut sets[0]);
         }
     }
     Ok(sets_force(&sets[..*count], material, p0))
@@ -657,17 +657,16 @@ pub fn solve(
     material: &Material,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    solve_with_strips(sections, normal_force, material, STRIPS, FORCE_TOL, out)
+    solve_with_resolution(sections, normal_force, material, Resolution::FULL, out)
 }
 
-/// The EKP model with `strips` strips per patch (2..=[`STRIPS`], clamped), 50 elements each,
-/// the approach found to the relative force tolerance `force_tol` ([`FORCE_TOL`] by default).
-pub fn solve_with_strips(
+/// The EKP model on the strips and elements of `res`, the approach found to its force
+/// tolerance.
+pub fn solve_with_resolution(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
-    strips: usize,
-    force_tol: f64,
+    res: Resolution,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
@@ -679,9 +678,9 @@ pub fn solve_with_strips(
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
-    let delta = find_penetration(normal_force, guess, force_tol, |delta| {
+    let delta = find_penetration(normal_force, guess, res.force_tol, |delta| {
         force_at(
-            &yawed, material, delta, strips, &mut ivs, &mut sets, &mut p0, &mut count,
+            &yawed, material, delta, res, &mut ivs, &mut sets, &mut p0, &mut count,
         )
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
@@ -839,11 +838,14 @@ mod tests {
     /// evaluations.) Bounds: the measured counts.
     #[test]
     fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
-        use super::super::normal::{REALTIME_FORCE_TOL, find_penetration};
+        use super::super::normal::{FORCE_TOL, REALTIME_FORCE_TOL, find_penetration};
         use crate::geometry::{Roll, Side};
         let g = crate::geometry::tests::geometry();
         let m = Material::STEEL;
-        let strips = super::super::normal::REALTIME_STRIPS;
+        let strips = Resolution {
+            strips: super::super::normal::REALTIME_STRIPS,
+            ..Resolution::FULL
+        };
         for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 99.0)] {
             let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
             for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {

@@ -13,10 +13,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
-    ContactError, Curve, FORCE_TOL, MAX_PATCHES, Material, StripSet, check_inputs,
+    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs,
     find_penetration, kp_p0, radius_at, scale_pressure,
 };
-use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface, hertz};
+use super::{LocalSections, Patch, SECTION_SAMPLES, Surface, hertz};
 
 /// The KP approach scaling factor epsilon of `delta0 = epsilon delta`.
 pub const EPSILON: f64 = 0.55;
@@ -162,10 +162,10 @@ fn kp_strips(
     iv: &Interval,
     delta0: f64,
     delta: f64,
-    strips: usize,
+    res: Resolution,
     set: &mut StripSet,
 ) {
-    set.place(iv.ya, iv.yb, strips);
+    set.place(iv.ya, iv.yb, res);
     let g_ref = (delta0 - iv.f_ref).max(0.0);
     let xl_ref = (2.0 * sec.rolling_radius(iv.y_ref) * g_ref).sqrt();
     let amp = if xl_ref > 0.0 { 1.0 / xl_ref } else { 0.0 };
@@ -237,27 +237,24 @@ pub fn solve_with_epsilon(
     epsilon: f64,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    solve_with_epsilon_strips(
+    solve_with_epsilon_resolution(
         sections,
         normal_force,
         material,
         epsilon,
-        STRIPS,
-        FORCE_TOL,
+        Resolution::FULL,
         out,
     )
 }
 
-/// As [`solve_with_epsilon`] with `strips` strips per patch (2..=[`STRIPS`], clamped) and the
-/// approach found to the relative force tolerance `force_tol` ([`FORCE_TOL`] by default).
-#[allow(clippy::too_many_arguments)]
-pub fn solve_with_epsilon_strips(
+/// As [`solve_with_epsilon`] on the strips and elements of `res`, the approach found to its
+/// force tolerance.
+pub fn solve_with_epsilon_resolution(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     epsilon: f64,
-    strips: usize,
-    force_tol: f64,
+    res: Resolution,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
@@ -272,11 +269,11 @@ pub fn solve_with_epsilon_strips(
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
     let guess = hertz_guess(sections, normal_force, material);
-    let delta = find_penetration(normal_force, guess, force_tol, |delta| {
+    let delta = find_penetration(normal_force, guess, res.force_tol, |delta| {
         let delta0 = epsilon * delta;
         count = intervals(&sec.f, delta0, &mut ivs)?;
         for c in 0..count {
-            kp_strips(&sec, &ivs[c], delta0, delta, strips, &mut sets[c]);
+            kp_strips(&sec, &ivs[c], delta0, delta, res, &mut sets[c]);
         }
         Ok(sets_force(&sets[..count], material, &mut p0))
     })?;

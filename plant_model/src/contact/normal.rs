@@ -135,6 +135,33 @@ pub enum Discretisation {
 
 /// Strips per patch of [`Discretisation::RealTime`].
 pub const REALTIME_STRIPS: usize = 25;
+/// Elements per strip of the KP/EKP patches of [`Discretisation::RealTime`].
+pub const REALTIME_ELEMENTS: usize = 30;
+
+/// How finely a KP-family solve resolves its patches and the normal force: strips per patch
+/// (2..=[`STRIPS`]), elements per strip (even, 2..=[`ELEMENTS`]) and the relative tolerance of
+/// the force in the search for the approach.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resolution {
+    pub strips: usize,
+    pub elements: usize,
+    pub force_tol: f64,
+}
+
+impl Resolution {
+    /// [`Discretisation::Full`]: 50 x 50, force to [`FORCE_TOL`].
+    pub const FULL: Resolution = Resolution {
+        strips: STRIPS,
+        elements: ELEMENTS,
+        force_tol: FORCE_TOL,
+    };
+    /// [`Discretisation::RealTime`].
+    pub const REALTIME: Resolution = Resolution {
+        strips: REALTIME_STRIPS,
+        elements: REALTIME_ELEMENTS,
+        force_tol: REALTIME_FORCE_TOL,
+    };
+}
 
 /// Strips and elements per strip of the Hertzian ellipse of [`Discretisation::RealTime`]:
 /// 600 elements (its KP/EKP patches have 25 x 50, [`Discretisation::Full`] 50 x 50); FASTSIM's
@@ -143,19 +170,11 @@ pub const REALTIME_STRIPS: usize = 25;
 pub const REALTIME_HERTZ_GRID: (usize, usize) = (20, 30);
 
 impl Discretisation {
-    /// Strips per patch.
-    pub fn strips(self) -> usize {
+    /// The resolution of its KP and EKP solves.
+    pub fn resolution(self) -> Resolution {
         match self {
-            Discretisation::Full => STRIPS,
-            Discretisation::RealTime => REALTIME_STRIPS,
-        }
-    }
-
-    /// Relative tolerance of the normal force in the search for the approach (KP, EKP).
-    pub fn force_tolerance(self) -> f64 {
-        match self {
-            Discretisation::Full => FORCE_TOL,
-            Discretisation::RealTime => REALTIME_FORCE_TOL,
+            Discretisation::Full => Resolution::FULL,
+            Discretisation::RealTime => Resolution::REALTIME,
         }
     }
 
@@ -177,7 +196,6 @@ pub fn solve_normal_with(
     discretisation: Discretisation,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    let strips = discretisation.strips();
     match model {
         NormalModel::Hertz => {
             if check_inputs(sections, normal_force, material)? {
@@ -194,21 +212,19 @@ pub fn solve_normal_with(
             )?;
             Ok(1)
         }
-        NormalModel::Kp => kp::solve_with_epsilon_strips(
+        NormalModel::Kp => kp::solve_with_epsilon_resolution(
             sections,
             normal_force,
             material,
             kp::EPSILON,
-            strips,
-            discretisation.force_tolerance(),
+            discretisation.resolution(),
             out,
         ),
-        NormalModel::Ekp => ekp::solve_with_strips(
+        NormalModel::Ekp => ekp::solve_with_resolution(
             sections,
             normal_force,
             material,
-            strips,
-            discretisation.force_tolerance(),
+            discretisation.resolution(),
             out,
         ),
     }
@@ -466,6 +482,8 @@ pub(crate) fn radius_at(c: &Curve, rail: bool, t: f64) -> f64 {
 #[derive(Clone, Copy)]
 pub(crate) struct StripSet {
     pub n: usize,
+    /// Elements per strip (even, 2..=[`ELEMENTS`]).
+    pub m: usize,
     pub y: [f64; STRIPS],
     pub dy: f64,
     pub x_lead: [f64; STRIPS],
@@ -483,6 +501,7 @@ pub(crate) struct StripSet {
 impl StripSet {
     pub const EMPTY: StripSet = StripSet {
         n: STRIPS,
+        m: ELEMENTS,
         y: [0.0; STRIPS],
         dy: 0.0,
         x_lead: [0.0; STRIPS],
@@ -494,10 +513,13 @@ impl StripSet {
         p_ref: 1.0,
     };
 
-    /// Strip centres for the interval [ya, yb] (`n` equal strips, 2..=STRIPS).
-    pub fn place(&mut self, ya: f64, yb: f64, n: usize) {
-        let n = n.clamp(2, STRIPS);
+    /// Strip centres for the interval [ya, yb] (`grid.strips` equal strips, clamped to
+    /// 2..=STRIPS, of `grid.elements` elements, rounded down to even and clamped to
+    /// 2..=ELEMENTS).
+    pub fn place(&mut self, ya: f64, yb: f64, grid: Resolution) {
+        let n = grid.strips.clamp(2, STRIPS);
         self.n = n;
+        self.m = (grid.elements & !1).clamp(2, ELEMENTS);
         self.dy = (yb - ya) / n as f64;
         for i in 0..n {
             self.y[i] = ya + (i as f64 + 0.5) * self.dy;
@@ -520,21 +542,22 @@ impl StripSet {
         let mut i_d = 0.0;
         let dy = self.dy;
         let c = self.p_ref;
-        let (shape, shape_sum) = element_shape();
+        let m = self.m;
+        let (shape, shape_sum) = element_shape(m);
         let mut q = [0.0; ELEMENTS];
         for i in 0..self.n {
             let len = self.x_lead[i] - self.x_trail[i];
             if len <= 0.0 || self.amp[i] <= 0.0 {
                 continue;
             }
-            let dx = len / ELEMENTS as f64;
+            let dx = len / m as f64;
             let ry = self.y[i] - self.y_ref;
             let ry2 = ry * ry;
             // element pressure amp sqrt(h^2 - u^2) = amp dx shape[j]
             let a = self.amp[i] * dx;
             // (p - c) / r per element: a branch-free map, so the square roots and divisions
             // run on vector lanes
-            for j in 0..ELEMENTS {
+            for j in 0..m {
                 let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - self.x_ref;
                 let r2 = rx * rx + ry2;
                 let v = (a * shape[j] - c) / r2.sqrt();
@@ -542,7 +565,7 @@ impl StripSet {
             }
             // summed in two lanes (even and odd elements)
             let mut sd = [0.0; 2];
-            for jj in 0..ELEMENTS / 2 {
+            for jj in 0..m / 2 {
                 sd[0] += q[2 * jj];
                 sd[1] += q[2 * jj + 1];
             }
@@ -565,12 +588,13 @@ impl StripSet {
     /// derived fields. Returns the force carried.
     pub fn write_patch(&self, p0: f64, penetration: f64, patch: &mut Patch) -> f64 {
         patch.n_strips = self.n;
-        patch.n_elements = ELEMENTS;
+        patch.n_elements = self.m;
         patch.dy = self.dy;
         patch.y = self.y;
         patch.x_lead = self.x_lead;
         patch.x_trail = self.x_trail;
-        let (shape, _) = element_shape();
+        let m = self.m;
+        let (shape, _) = element_shape(m);
         for i in 0..STRIPS {
             let len = self.x_lead[i] - self.x_trail[i];
             let row = &mut patch.p[i];
@@ -578,11 +602,12 @@ impl StripSet {
                 *row = [0.0; ELEMENTS];
                 continue;
             }
-            let dx = len / ELEMENTS as f64;
+            let dx = len / m as f64;
             let a = p0 * self.amp[i] * dx;
-            for j in 0..ELEMENTS {
+            for j in 0..m {
                 row[j] = a * shape[j];
             }
+            row[m..].fill(0.0);
         }
         patch.penetration = penetration;
         finish_patch(patch);
@@ -590,17 +615,17 @@ impl StripSet {
     }
 }
 
-/// `shape[j] = sqrt((j + 1/2) (ELEMENTS - j - 1/2))`: the semi-ellipse `sqrt(h^2 - u^2)` of a strip
-/// of half-length h at its element centres, in units of the element length `2 h / ELEMENTS`; and
-/// its sum.
+/// `shape[j] = sqrt((j + 1/2) (m - j - 1/2))` for `j < m`: the semi-ellipse `sqrt(h^2 - u^2)` of
+/// a strip of half-length h at the centres of its m elements, in units of the element length
+/// `2 h / m`; and its sum.
 #[inline]
-fn element_shape() -> ([f64; ELEMENTS], f64) {
+fn element_shape(m: usize) -> ([f64; ELEMENTS], f64) {
     const { assert!(ELEMENTS.is_multiple_of(2), "the integrals run two lanes") };
     let mut shape = [0.0; ELEMENTS];
     let mut sum = 0.0;
-    for (j, s) in shape.iter_mut().enumerate() {
+    for (j, s) in shape.iter_mut().enumerate().take(m) {
         let t = j as f64 + 0.5;
-        *s = (t * (ELEMENTS as f64 - t)).sqrt();
+        *s = (t * (m as f64 - t)).sqrt();
         sum += *s;
     }
     (shape, sum)
@@ -685,9 +710,10 @@ pub(crate) fn finish_patch(patch: &mut Patch) {
         l_max = l_max.max(len);
         y_lo = y_lo.min(patch.y[i] - 0.5 * patch.dy);
         y_hi = y_hi.max(patch.y[i] + 0.5 * patch.dy);
-        let de = da / ELEMENTS as f64;
+        let ne = patch.elements();
+        let de = da / ne as f64;
         let mut s = 0.0;
-        for &p in patch.p[i].iter() {
+        for &p in patch.p[i][..ne].iter() {
             s += p;
             p_max = p_max.max(p);
         }
@@ -1340,7 +1366,16 @@ pub(crate) mod tests {
         let mut run = |s: &LocalSections, n: f64, d: Option<Discretisation>| {
             let k = match d {
                 Some(d) => solve_normal_with(NormalModel::Ekp, s, n, &Material::STEEL, d, &mut buf),
-                None => ekp::solve_with_strips(s, n, &Material::STEEL, 45, FORCE_TOL, &mut buf),
+                None => ekp::solve_with_resolution(
+                    s,
+                    n,
+                    &Material::STEEL,
+                    Resolution {
+                        strips: 45,
+                        ..Resolution::FULL
+                    },
+                    &mut buf,
+                ),
             }
             .ok()?;
             let area: f64 = buf[..k].iter().map(|p| p.area).sum();
