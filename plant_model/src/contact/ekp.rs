@@ -14,8 +14,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs, find_penetration,
-    radius_at,
+    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs,
+    find_penetration, radius_at,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -23,6 +23,10 @@ use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 pub const EPSILON: f64 = 0.5;
 /// Compression coefficient alpha of (3.14) and (3.17).
 pub const ALPHA: f64 = 0.01;
+
+/// The yawed strips' dips are computed where approaches up to this multiple of the Hertzian
+/// guess reach them ([`Yawed::up_to`]); a deeper approach completes them.
+const WIDTH_REACH: f64 = 2.0;
 
 /// Newton steps of the strip edges stop below this step, m ([`Yawed::strip_ends`]).
 const NEWTON_STEP: f64 = 1e-9;
@@ -44,6 +48,9 @@ pub(crate) struct Yawed {
     /// separation on the strip at y, `f(y) + min_x [z_w(x) + z_r(x, y) - z_r(0, y)]` (the left
     /// side of (3.10) plus f). Equal to f at zero yaw; see [`Yawed::strip_floor`].
     pub(crate) f_width: Curve,
+    /// `f_width` is exact for every level below this one (infinite when complete); see
+    /// [`Yawed::up_to`].
+    exact_below: f64,
 }
 
 /// Arc height of a roller of radius r at the circumferential distance x0 from its top
@@ -59,7 +66,25 @@ fn arc_height(r: f64, x0: f64) -> (f64, f64) {
 }
 
 impl Yawed {
+    /// The yawed sections, `f_width` complete.
     pub(crate) fn new(s: &LocalSections) -> Self {
+        Self::up_to(s, f64::INFINITY)
+    }
+
+    /// The yawed sections with `f_width` exact wherever it can lie below `level`, and on the
+    /// samples that its interpolation there reads: the dips of the strips
+    /// ([`Yawed::strip_floor`]) are computed only where a bound lets them reach the level, so
+    /// [`super::kp::intervals`] on `f_width` gives what it gives on the complete one for any
+    /// level below `exact_below`; [`Yawed::reach`] completes it for a deeper one.
+    ///
+    /// The bound: on the strip at y the wheel's circle rises at least as `x^2 / (2 R_cw)`, the
+    /// yawed rail section `z_r(x sin psi + y cos psi) - z_r(y cos psi)` falls at most as
+    /// `|x sin psi| M`, M the largest slope of the rail's interpolant on the part of the profile
+    /// the strip crosses (`|x| <= R_cw / 2`; a cubic Hermite's slope is at most
+    /// `1.5 |secant| + |d_k| + |d_k+1|` on each interval), and the roller's arc heights are not
+    /// negative, less the one at x = 0, `<= (y sin psi)^2 / R_cr`: the dip is at least
+    /// `-(M sin psi)^2 R_cw / 2 - (y sin psi)^2 / R_cr`.
+    pub(crate) fn up_to(s: &LocalSections, level: f64) -> Self {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
         let r_roller = Curve::new(&s.y0, s.r_roller);
@@ -96,15 +121,94 @@ impl Yawed {
             sin,
             cos,
             f_width: f.clone(),
+            exact_below: f64::INFINITY,
         };
         if s.psi != 0.0 {
-            let mut w = v;
-            for k in 0..SECTION_SAMPLES {
-                w[k] = v[k] + yawed.strip_floor(s.y0[k]);
-            }
-            yawed.f_width = Curve::new(&s.y0, w);
+            yawed.fill_width(level);
         }
         yawed
+    }
+
+    /// Completes `f_width` if `level` reaches `exact_below`.
+    #[inline]
+    pub(crate) fn reach(&mut self, level: f64) {
+        if level >= self.exact_below {
+            self.fill_width(f64::INFINITY);
+        }
+    }
+
+    /// `f_width = f + strip_floor` on the samples where it can lie below `level` and two
+    /// samples either side of them (what the interpolation between them reads), f elsewhere;
+    /// sets `exact_below`. See [`Yawed::up_to`].
+    fn fill_width(&mut self, level: f64) {
+        const N: usize = SECTION_SAMPLES;
+        let f = &self.sec.f;
+        let mut need = [level == f64::INFINITY; N];
+        let mut exact_below = f64::INFINITY;
+        if level < f64::INFINITY {
+            let z = &self.z_rail;
+            let rcw_max = self.sec.r_wheel.v.iter().fold(0.0_f64, |a, &r| a.max(r));
+            let inv_rcr = if self.sec.rail {
+                0.0
+            } else {
+                1.0 / self
+                    .sec
+                    .r_roller
+                    .v
+                    .iter()
+                    .fold(f64::INFINITY, |a, &r| a.min(r))
+            };
+            let mut slope = [0.0; N - 1];
+            for i in 0..N - 1 {
+                let secant = (z.v[i + 1] - z.v[i]) / (z.y[i + 1] - z.y[i]);
+                slope[i] = 1.5 * secant.abs() + z.d1[i].abs() + z.d1[i + 1].abs();
+            }
+            let reach = 0.5 * rcw_max * self.sin.abs();
+            // the intervals holding y cos psi -+ reach (as Curve::index) move up with k: their
+            // largest slope by a sliding-window maximum (indices of decreasing slopes)
+            let mut window = [0usize; N - 1];
+            let (mut head, mut tail) = (0usize, 0usize);
+            let (mut lo, mut hi) = (0usize, 0usize);
+            let mut pushed = 0usize;
+            for k in 0..N {
+                let yc = f.y[k] * self.cos;
+                while lo + 1 < N - 1 && z.y[lo + 1] <= yc - reach {
+                    lo += 1;
+                }
+                while hi + 1 < N - 1 && z.y[hi + 1] <= yc + reach {
+                    hi += 1;
+                }
+                while pushed <= hi {
+                    while tail > head && slope[window[tail - 1]] <= slope[pushed] {
+                        tail -= 1;
+                    }
+                    window[tail] = pushed;
+                    tail += 1;
+                    pushed += 1;
+                }
+                while window[head] < lo {
+                    head += 1;
+                }
+                let m = slope[window[head]];
+                let t = m * self.sin;
+                let ys = f.y[k] * self.sin;
+                let lowest = f.v[k] - (0.5 * rcw_max * t * t + ys * ys * inv_rcr);
+                if lowest >= level {
+                    exact_below = exact_below.min(lowest);
+                } else {
+                    need[k.saturating_sub(2)..(k + 3).min(N)].fill(true);
+                }
+            }
+        }
+        let mut w = f.v;
+        for k in 0..N {
+            if need[k] {
+                w[k] += self.strip_floor(f.y[k]);
+            }
+        }
+        let f_width = Curve::new(&f.y, w);
+        self.f_width = f_width;
+        self.exact_below = exact_below;
     }
 
     /// Quadratic model of the left side of (3.10) on the strip at y,
@@ -616,7 +720,7 @@ fn corrections(
 /// The force the EKP strips carry at the approach `delta` (fills the patches' strip sets).
 #[allow(clippy::too_many_arguments)]
 fn force_at(
-    yawed: &Yawed,
+    yawed: &mut Yawed,
     material: &Material,
     delta: f64,
     res: Resolution,
@@ -628,6 +732,7 @@ fn force_at(
     match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
+            yawed.reach(delta0);
             // the lateral extent of the interpenetration region, (3.2) with (3.10)
             *count = intervals(&yawed.f_width, delta0, ivs)?;
             for c in 0..*count {
@@ -672,15 +777,17 @@ pub fn solve_with_resolution(
     if check_inputs(sections, normal_force, material)? {
         return Ok(0);
     }
-    let yawed = Yawed::new(sections);
     let guess = hertz_guess(sections, normal_force, material);
+    // the yawed strips' dips where approaches up to twice the Hertzian guess can reach them
+    // (the roots lie at 0.6-1.0 of it), completed should the search go deeper
+    let mut yawed = Yawed::up_to(sections, EPSILON * WIDTH_REACH * guess);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
     let delta = find_penetration(normal_force, guess, res.force_tol, |delta| {
         force_at(
-            &yawed, material, delta, res, &mut ivs, &mut sets, &mut p0, &mut count,
+            &mut yawed, material, delta, res, &mut ivs, &mut sets, &mut p0, &mut count,
         )
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
@@ -735,6 +842,71 @@ mod tests {
             }
         }
         assert!(worst <= 1.0, "difference {worst:e} of the rounding bound");
+    }
+
+    /// The yawed sections built up to a level give the complete ones' intervals, to the bit,
+    /// for every level below their `exact_below`, and a deeper level completes them: S1002 on
+    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 5, 25 and 50 mrad, both wheels, at the
+    /// level of an EKP solve at 80 kN. The dips skipped lie above the bound that let them be
+    /// skipped.
+    #[test]
+    fn yawed_sections_up_to_a_level_give_the_complete_intervals() {
+        use super::super::kp::intervals;
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
+        let m = Material::STEEL;
+        let (mut cases, mut skipped, mut samples) = (0usize, 0usize, 0usize);
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for dy in [-1e-3, 0.0, 1e-3, 2.5e-3, 4e-3, 5e-3] {
+                for psi in [0.005, 0.025, 0.05] {
+                    let c = g
+                        .solve(dy, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.primary_sections(&c, side, surface);
+                        let level = EPSILON * WIDTH_REACH * hertz_guess(&s, 80e3, &m);
+                        let full = Yawed::new(&s);
+                        let part = Yawed::up_to(&s, level);
+                        assert!(part.exact_below >= level);
+                        for k in 0..SECTION_SAMPLES {
+                            if part.f_width.v[k] != full.f_width.v[k] {
+                                // skipped: f there, above the level the skip relied on
+                                assert_eq!(part.f_width.v[k], part.sec.f.v[k]);
+                                assert!(full.f_width.v[k] >= part.exact_below);
+                                skipped += 1;
+                            }
+                        }
+                        samples += SECTION_SAMPLES;
+                        let top = part.exact_below.min(0.1);
+                        for j in 0..=60 {
+                            let l = level * 0.05 * j as f64;
+                            if l >= top {
+                                break;
+                            }
+                            let mut a = [Interval::default(); MAX_PATCHES];
+                            let mut b = [Interval::default(); MAX_PATCHES];
+                            let na = intervals(&full.f_width, l, &mut a);
+                            let nb = intervals(&part.f_width, l, &mut b);
+                            let at = format!("{surface:?} dy {dy} psi {psi} {side:?} level {l}");
+                            assert_eq!(na, nb, "{at}");
+                            assert_eq!(a, b, "{at}");
+                        }
+                        let mut reached = Yawed::up_to(&s, level);
+                        reached.reach(part.exact_below);
+                        assert_eq!(reached.f_width.v, full.f_width.v);
+                        assert_eq!(reached.exact_below, f64::INFINITY);
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        let share = skipped as f64 / samples as f64;
+        eprintln!(
+            "{cases} sections: {:.1} % of the samples' dips differ",
+            100.0 * share
+        );
+        assert_eq!(cases, 72);
+        assert!(share > 0.2, "{share}");
     }
 
     /// The dip of a yawed strip below its lateral section, against the parabola by hand: on the
@@ -857,7 +1029,7 @@ mod tests {
                             .expect("geometry");
                         for side in [Side::Right, Side::Left] {
                             let s = g.primary_sections(&c, side, surface);
-                            let yawed = Yawed::new(&s);
+                            let mut yawed = Yawed::new(&s);
                             for n in [60e3, 100e3] {
                                 let mut ivs = [Interval::default(); MAX_PATCHES];
                                 let mut sets = [StripSet::EMPTY; MAX_PATCHES];
@@ -865,7 +1037,7 @@ mod tests {
                                 let mut count = 0usize;
                                 let mut force = |d: f64| {
                                     force_at(
-                                        &yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0,
+                                        &mut yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0,
                                         &mut count,
                                     )
                                     .expect("force")
