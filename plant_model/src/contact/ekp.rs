@@ -1001,8 +1001,12 @@ mod tests {
     /// The EKP's force is not monotone in the penetration in these sections (its width case
     /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
     /// miss: a returned penetration above the fine march's root (one below it is a crossing the
-    /// fine march stepped over). Measured (208 cases): no miss, 5.49 force evaluations per
-    /// solve. With a march step of 12 % instead of 8 % it took 5.05, but one case (1 m roller,
+    /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
+    /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
+    /// Measured (208 cases): no miss at either; 5.49 and 4.49 force evaluations per solve.
+    /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
+    /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
+    /// instead of 8 % it took 5.05, but one case (1 m roller,
     /// dy 0.5 mm, 25 mrad, 100 kN, and its mirror) came out 5 % above its smallest root: there
     /// the force crosses N at 8.91e-5 m, peaks 2 % above it and falls back below N between
     /// 9.1e-5 and 9.4e-5 m, a crossing 2.3 % of delta wide inside one 12 % step. (The earlier
@@ -1018,7 +1022,7 @@ mod tests {
             strips: super::super::normal::REALTIME_STRIPS,
             ..Resolution::FULL
         };
-        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 99.0)] {
+        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 4.5)] {
             let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
             for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
                 for k in 0..=12 {

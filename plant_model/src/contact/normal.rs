@@ -123,11 +123,12 @@ pub enum Discretisation {
     /// `rig contact` uses.
     #[default]
     Full,
-    /// [`REALTIME_STRIPS`] strips of [`ELEMENTS`] elements per patch, for the real-time plant,
-    /// which evaluates both wheels every tick. Its error against [`Discretisation::Full`] on
-    /// S1002/UIC60 cases is stated in this module's test
-    /// `realtime_discretisation_error_against_50x50`: on those profiles it is of the size of the
-    /// 50 x 50 EKP's own change from 50 to 45 strips (area ~4 %, p_max ~40 %, |F| ~3 % of mu N).
+    /// [`REALTIME_STRIPS`] strips of [`REALTIME_ELEMENTS`] elements per patch and the normal
+    /// force to [`REALTIME_FORCE_TOL`], for the real-time plant, which evaluates both wheels
+    /// every tick. Its error against [`Discretisation::Full`] on S1002/UIC60 cases is stated in
+    /// this module's test `realtime_discretisation_error_against_50x50`: on those profiles it
+    /// is of the size of the 50 x 50 EKP's own change from 50 to 45 strips (area ~5 %, p_max
+    /// ~40 %, |F| ~3.5 % of mu N).
     /// The Hertzian ellipse on [`REALTIME_HERTZ_GRID`]: test
     /// `hertz::tests::realtime_grid_fastsim_error`.
     RealTime,
@@ -135,7 +136,9 @@ pub enum Discretisation {
 
 /// Strips per patch of [`Discretisation::RealTime`].
 pub const REALTIME_STRIPS: usize = 25;
-/// Elements per strip of the KP/EKP patches of [`Discretisation::RealTime`].
+/// Elements per strip of the KP/EKP patches of [`Discretisation::RealTime`]: FASTSIM's
+/// real-time grid along x, as on the Hertzian ellipse ([`REALTIME_HERTZ_GRID`], where a
+/// coarser one fails the 1 % of mu N bound of `hertz::tests::realtime_grid_fastsim_error`).
 pub const REALTIME_ELEMENTS: usize = 30;
 
 /// How finely a KP-family solve resolves its patches and the normal force: strips per patch
@@ -1342,9 +1345,11 @@ pub(crate) mod tests {
     /// corrections (3.18)-(3.24) take extremes over the strips (the most negative compressed
     /// curvature, the largest r of (3.21)), and the hollow tread makes them act in most cases.
     /// So the same comparison is made for 45 strips, the default's own sensitivity.
-    /// Measured (168 cases): 25 strips area 3.8 %, p_max 41 %, |F| 3.4 % of mu N at most;
-    /// 45 strips area 4.6 %, p_max 40 %, |F| 3.0 %. (20 strips: area 15 %, |F| 6.7 %.)
-    /// Bounds: 2x the measured real-time errors, rounded up.
+    /// Measured (168 cases): the real-time 25 x 30 elements area 5.4 %, p_max 38 %, |F| 3.4 %
+    /// of mu N at most (25 x 50: 5.5 %, 38 %, 3.4 %; 25 x 20: 5.4 %, 38 %, 3.5 %: the strips,
+    /// not the elements along them, set the error); 45 strips area 2.9 %, p_max 40 %, |F|
+    /// 1.4 %. (20 strips: area 15 %, |F| 6.7 %.) Bounds: about 1.5-2x the measured real-time
+    /// errors.
     #[test]
     fn realtime_discretisation_error_against_50x50() {
         use crate::fastsim::{FastsimParams, fastsim};
