@@ -84,8 +84,9 @@
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
 //!   the rig file's model in the [`Discretisation`] of the plant options, by default
-//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 50 elements, its error against
-//!   50 x 50 stated in `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
+//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 30 elements, the normal force to
+//!   1e-3 in the search for the approach, its error against 50 x 50 stated in
+//!   `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
 //!   Hertz's ellipse handed to FASTSIM on 20 strips of 30 elements, FASTSIM's error against
 //!   50 x 50 and Kalker's linear theory stated in `contact::hertz`'s test
 //!   `realtime_grid_fastsim_error` (area, p_max and semi-axes are analytic);

@@ -129,7 +129,7 @@ pub struct RigOptions {
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
     /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
-    /// on 25 strips, its error against 50 x 50 stated in `contact::normal`'s test
+    /// on 25 x 30 elements, its error against 50 x 50 stated in `contact::normal`'s test
     /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
     /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
     pub discretisation: Discretisation,
