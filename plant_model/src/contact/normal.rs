@@ -912,7 +912,7 @@ const START: f64 = 0.85;
 const START_ABOVE: f64 = 0.7;
 /// Largest step ratio of the upward march of [`find_penetration`].
 const STEP: f64 = 1.08;
-/// Relative tolerance of the force at the penetration [`find_penetration`] returns, for
+/// Relative tolerance of the normal force in the search for the approach, for
 /// [`Discretisation::Full`]. The pressure is scaled to the normal force afterwards in every
 /// case, so the tolerance sets only how closely the patch's shape belongs to that force.
 pub const FORCE_TOL: f64 = 1e-5;
