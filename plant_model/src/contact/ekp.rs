@@ -71,11 +71,12 @@ impl Yawed {
         Self::up_to(s, f64::INFINITY)
     }
 
-    /// The yawed sections with `f_width` exact wherever it can lie below `level`, and on the
-    /// samples that its interpolation there reads: the dips of the strips
-    /// ([`Yawed::strip_floor`]) are computed only where a bound lets them reach the level, so
-    /// [`super::kp::intervals`] on `f_width` gives what it gives on the complete one for any
-    /// level below `exact_below`; [`Yawed::reach`] completes it for a deeper one.
+    /// The yawed sections with `f_width` exact wherever it can lie below `level` and on the
+    /// samples that its interpolation there reads (complete for a level that is not a finite
+    /// number): the dips of the strips ([`Yawed::strip_floor`]) are computed only where a bound
+    /// lets them reach the level, so [`super::kp::intervals`] on `f_width` gives what it gives
+    /// on the complete one for any level below `exact_below`; [`Yawed::reach`] completes it for
+    /// a deeper one.
     ///
     /// The bound: on the strip at y the wheel's circle rises at least as `x^2 / (2 R_cw)`, the
     /// yawed rail section `z_r(x sin psi + y cos psi) - z_r(y cos psi)` falls at most as
@@ -143,9 +144,11 @@ impl Yawed {
     fn fill_width(&mut self, level: f64) {
         const N: usize = SECTION_SAMPLES;
         let f = &self.sec.f;
-        let mut need = [level == f64::INFINITY; N];
+        // a level that is not a finite number (infinite or NaN) asks for the complete f_width
+        let partial = level.is_finite();
+        let mut need = [!partial; N];
         let mut exact_below = f64::INFINITY;
-        if level < f64::INFINITY {
+        if partial {
             let z = &self.z_rail;
             let rcw_max = self.sec.r_wheel.v.iter().fold(0.0_f64, |a, &r| a.max(r));
             let inv_rcr = if self.sec.rail {
@@ -891,6 +894,11 @@ mod tests {
                             assert_eq!(na, nb, "{at}");
                             assert_eq!(a, b, "{at}");
                         }
+                        for not_finite in [f64::INFINITY, f64::NAN] {
+                            let y = Yawed::up_to(&s, not_finite);
+                            assert_eq!(y.f_width.v, full.f_width.v);
+                            assert_eq!(y.exact_below, f64::INFINITY);
+                        }
                         let mut reached = Yawed::up_to(&s, level);
                         reached.reach(part.exact_below);
                         assert_eq!(reached.f_width.v, full.f_width.v);
@@ -995,7 +1003,7 @@ mod tests {
     }
 
     /// The penetration search of the EKP on the S1002 / UIC60 1:40 pair as the real-time plant
-    /// solves it (25 strips, the primary point's sections with the full window), on the rail
+    /// solves it (25 x 30 elements, the primary point's sections with the full window), on the rail
     /// and on 1 m rollers, dy -1..5 mm, yaw 0 / 25 mrad, both wheels, 60 / 100 kN: against the
     /// smallest root found by a fine march from half the returned penetration (steps of 1 %).
     /// The EKP's force is not monotone in the penetration in these sections (its width case
@@ -1003,7 +1011,8 @@ mod tests {
     /// miss: a returned penetration above the fine march's root (one below it is a crossing the
     /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
     /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
-    /// Measured (208 cases): no miss at either; 5.49 and 4.49 force evaluations per solve.
+    /// Measured (208 cases): no miss at either; 5.46 and 4.48 force evaluations per solve (on
+    /// 25 x 50 elements, before the real-time grid took 30 along x: 5.49 and 4.49).
     /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
     /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
     /// instead of 8 % it took 5.05, but one case (1 m roller,
@@ -1018,10 +1027,8 @@ mod tests {
         use crate::geometry::{Roll, Side};
         let g = crate::geometry::tests::geometry();
         let m = Material::STEEL;
-        let strips = Resolution {
-            strips: super::super::normal::REALTIME_STRIPS,
-            ..Resolution::FULL
-        };
+        // the real-time grid; force_at does not read the tolerance, the search gets `tol`
+        let res = Resolution::REALTIME;
         for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 4.5)] {
             let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
             for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
@@ -1041,7 +1048,7 @@ mod tests {
                                 let mut count = 0usize;
                                 let mut force = |d: f64| {
                                     force_at(
-                                        &mut yawed, &m, d, strips, &mut ivs, &mut sets, &mut p0,
+                                        &mut yawed, &m, d, res, &mut ivs, &mut sets, &mut p0,
                                         &mut count,
                                     )
                                     .expect("force")
