@@ -338,7 +338,7 @@ fn pushing_never_allocates() {
     assert_eq!(n, 0, "the real-time push allocated");
     assert_eq!(producer.dropped_records(), 36);
     // Sanity check of the counter itself.
-    assert!(allocations_in(|| drop(vec![1u8; 16])) > 0);
+    assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
 }
 
 #[test]
