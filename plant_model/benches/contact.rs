@@ -16,7 +16,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rig_plant::LocalSections;
 use rig_plant::contact::case::ContactContext;
-use rig_plant::contact::normal::{Discretisation, solve_normal_with};
+use rig_plant::contact::normal::{Discretisation, WarmStart, solve_normal_with};
 use rig_plant::contact::{MAX_PATCHES, Material, NormalModel, Patch, Surface, solve_normal};
 use rig_plant::fastsim::{FastsimParams, fastsim};
 use rig_plant::geometry::{
@@ -157,12 +157,14 @@ fn both_wheels(
     y: f64,
     psi: f64,
     normal_force: [f64; 2],
+    warm: [Option<WarmStart>; 2],
     sections: &mut LocalSections,
     buf: &mut [Patch; MAX_PATCHES],
-) -> Result<[[f64; 3]; 2], String> {
+) -> Result<([[f64; 3]; 2], [f64; 2]), String> {
     let e = rig.table.lookup(y, psi);
     let m = motion(rig, psi, &e);
     let mut out = [[0.0; 3]; 2];
+    let mut penetration = [0.0; 2];
     for (w, (side, scalars)) in [(Side::Right, &e.right), (Side::Left, &e.left)]
         .into_iter()
         .enumerate()
@@ -193,9 +195,13 @@ fn both_wheels(
             normal_force[w],
             &rig.ctx.material,
             discretisation,
+            warm[w],
             buf,
         )
         .map_err(|e| format!("{side:?} wheel: {e}"))?;
+        if n > 0 {
+            penetration[w] = buf[0].penetration;
+        }
         let creep = creepages(
             side,
             &m,
@@ -224,7 +230,7 @@ fn both_wheels(
             out[w][2] += mirror * t.mz;
         }
     }
-    Ok(out)
+    Ok((out, penetration))
 }
 
 fn bench_lookup(c: &mut Criterion, rig: &Rig) {
@@ -296,9 +302,15 @@ fn bench_normal_realtime(c: &mut Criterion, rig: &Rig) {
         let s = right_sections(rig, dy, psi);
         let mut out = empty_patches();
         let rt = Discretisation::RealTime;
-        if let Err(e) =
-            solve_normal_with(NormalModel::Ekp, &s, NORMAL_FORCE, &material, rt, &mut out)
-        {
+        if let Err(e) = solve_normal_with(
+            NormalModel::Ekp,
+            &s,
+            NORMAL_FORCE,
+            &material,
+            rt,
+            None,
+            &mut out,
+        ) {
             eprintln!("normal/ekp_realtime/{}: skipped, {e}", case_name(dy, psi));
             continue;
         }
@@ -313,6 +325,7 @@ fn bench_normal_realtime(c: &mut Criterion, rig: &Rig) {
                         NORMAL_FORCE,
                         &material,
                         rt,
+                        None,
                         &mut out,
                     )
                     .expect("normal problem")
@@ -338,6 +351,7 @@ fn bench_fastsim(c: &mut Criterion, rig: &Rig) {
                 NORMAL_FORCE,
                 &rig.ctx.material,
                 discretisation,
+                None,
                 &mut out,
             ) {
                 eprintln!("fastsim/{name}/{}: skipped, {e}", case_name(dy, psi));
@@ -388,6 +402,7 @@ fn bench_both_wheels(c: &mut Criterion, rig: &Rig) {
                     dy,
                     psi,
                     [NORMAL_FORCE; 2],
+                    [None; 2],
                     &mut sections,
                     &mut buf,
                 ) {
@@ -403,6 +418,7 @@ fn bench_both_wheels(c: &mut Criterion, rig: &Rig) {
                             black_box(dy),
                             black_box(psi),
                             [NORMAL_FORCE; 2],
+                            [None; 2],
                             &mut sections,
                             &mut buf,
                         )
@@ -414,6 +430,62 @@ fn bench_both_wheels(c: &mut Criterion, rig: &Rig) {
     }
 }
 
+/// The state one evaluation interval of the plants' contact core (1 ms) before each case: the
+/// wheelset 20 um further left and 0.02 mrad less yawed, each wheel 1 % less loaded (a brisk
+/// motion: 20 mm/s, 20 mrad/s, 800 kN/s; a 5 mm hunting wave at 0.6 Hz peaks at 19 mm/s).
+const TICK_BEFORE: (f64, f64, f64) = (-20.0e-6, -0.02e-3, 0.99);
+
+/// `both_wheels_warm/ekp_fastsim/*`: the real-time path as the plants run it, each wheel's
+/// search for the approach continued from its solve at [`TICK_BEFORE`] (the plants keep the
+/// previous evaluation's approach and load per contact point, `CreepLaw::delta_ref`).
+fn bench_both_wheels_warm(c: &mut Criterion, rig: &Rig) {
+    let mut group = c.benchmark_group("both_wheels_warm/ekp_fastsim");
+    let (ddy, dpsi, dn) = TICK_BEFORE;
+    for (dy, psi) in CASES {
+        let mut buf = empty_patches();
+        let mut sections = rig.sections.lookup(Side::Right, 0.0, 0.0);
+        let before = [NORMAL_FORCE * dn; 2];
+        let warm = match both_wheels(
+            rig,
+            Path::Fast,
+            NormalModel::Ekp,
+            dy + ddy,
+            psi + dpsi,
+            before,
+            [None; 2],
+            &mut sections,
+            &mut buf,
+        ) {
+            Ok((_, pen)) => std::array::from_fn(|w| {
+                Some(WarmStart {
+                    penetration: pen[w],
+                    normal_force: before[w],
+                })
+            }),
+            Err(e) => {
+                eprintln!("both_wheels_warm/ekp/{}: skipped, {e}", case_name(dy, psi));
+                continue;
+            }
+        };
+        group.bench_function(BenchmarkId::from_parameter(case_name(dy, psi)), |b| {
+            b.iter(|| {
+                both_wheels(
+                    rig,
+                    Path::Fast,
+                    NormalModel::Ekp,
+                    black_box(dy),
+                    black_box(psi),
+                    [NORMAL_FORCE; 2],
+                    warm,
+                    &mut sections,
+                    &mut buf,
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
 fn contact(c: &mut Criterion) {
     let rig = rig();
     bench_lookup(c, &rig);
@@ -423,6 +495,7 @@ fn contact(c: &mut Criterion) {
     bench_normal_realtime(c, &rig);
     bench_fastsim(c, &rig);
     bench_both_wheels(c, &rig);
+    bench_both_wheels_warm(c, &rig);
 }
 
 criterion_group! {

@@ -11,7 +11,9 @@
 //! Arguments: model (`hertz`, `kp`, `ekp`), seconds (default 10), then any of the flags `coarse`
 //! (the benchmarks' coarse table grid: the step's cost does not depend on the grid, the build
 //! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact
-//! evaluation), `single` (one contact point per wheel instead of the default two-point
+//! evaluation), `cold` (no warm start of the KP/EKP search, `RigOptions::warm_start` off),
+//! `every-step` (the contact core at every 1 ms step instead of every 10th,
+//! `RigOptions::contact_interval` 1), `single` (one contact point per wheel instead of the default two-point
 //! contact, `RigOptions::two_point` off). It also prints the largest wheelset lateral
 //! displacement, yaw and left-wheel forces over the second half of the run.
 
@@ -56,6 +58,8 @@ fn main() {
                 Discretisation::RealTime
             },
             exact_sections: flag("exact"),
+            warm_start: !flag("cold"),
+            contact_interval: if flag("every-step") { 1 } else { 10 },
             two_point: !flag("single"),
             ..RigOptions::default()
         },

@@ -76,6 +76,8 @@ pub struct TrackOptions {
     pub discretisation: Discretisation,
     /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
     pub exact_sections: bool,
+    /// Warm start of the KP/EKP search for the approach (as [`crate::rig::RigOptions`]).
+    pub warm_start: bool,
     /// Quasi-elastic multi-point contact, default on (as [`crate::rig::RigOptions`]).
     pub two_point: bool,
 }
@@ -101,6 +103,7 @@ impl TrackOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
+            warm_start: true,
             two_point: true,
         }
     }
@@ -194,6 +197,7 @@ impl TrackPlant {
             ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
         core.discretisation = options.discretisation;
         core.exact_sections = options.exact_sections;
+        core.warm_start = options.warm_start;
         let mut mech = Mechanics::new(p, table, mu, &material);
         mech.two_point = options.two_point;
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)

@@ -14,8 +14,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs,
-    find_penetration, radius_at,
+    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
+    radius_at, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -765,30 +765,42 @@ pub fn solve(
     material: &Material,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    solve_with_resolution(sections, normal_force, material, Resolution::FULL, out)
+    solve_with_resolution(
+        sections,
+        normal_force,
+        material,
+        Resolution::FULL,
+        None,
+        out,
+    )
 }
 
 /// The EKP model on the strips and elements of `res`, the approach found to its force
-/// tolerance.
+/// tolerance, from `warm` where given.
 pub fn solve_with_resolution(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     res: Resolution,
+    warm: Option<WarmStart>,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
         return Ok(0);
     }
-    let guess = hertz_guess(sections, normal_force, material);
-    // the yawed strips' dips where approaches up to twice the Hertzian guess can reach them
-    // (the roots lie at 0.6-1.0 of it), completed should the search go deeper
+    let hertz = || hertz_guess(sections, normal_force, material);
+    // the warm start's prediction, or the Hertzian guess (whose roots lie at 0.6-1.0 of it)
+    let warm_guess = warm.and_then(|w| w.predict(normal_force));
+    let guess = warm_guess.unwrap_or_else(hertz);
+    // the yawed strips' dips where approaches up to twice the guess can reach them, completed
+    // should the search go deeper
     let mut yawed = Yawed::up_to(sections, EPSILON * WIDTH_REACH * guess);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
-    let delta = find_penetration(normal_force, guess, res.force_tol, |delta| {
+    let cold_guess = || if warm_guess.is_some() { hertz() } else { guess };
+    let delta = search_penetration(normal_force, cold_guess, warm, res.force_tol, |delta| {
         force_at(
             &mut yawed, material, delta, res, &mut ivs, &mut sets, &mut p0, &mut count,
         )
@@ -1021,64 +1033,103 @@ mod tests {
     /// 9.1e-5 and 9.4e-5 m, a crossing 2.3 % of delta wide inside one 12 % step. (The earlier
     /// search, from 0.85 of the power-law prediction at the Hertzian guess: 1 miss, 6.01
     /// evaluations.) Bounds: the measured counts.
-    #[test]
-    fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
-        use super::super::normal::{FORCE_TOL, REALTIME_FORCE_TOL, find_penetration};
+    /// The cases of the penetration searches' tests: the S1002 / UIC60 1:40 pair on the rail
+    /// and on 1 m rollers, dy -1..5 mm in steps of 0.5 mm, yaw 0 / 25 mrad, both wheels, the
+    /// primary point's sections with the full window, each at 60 and 100 kN (208 cases).
+    /// `case(label, dy, psi, side, sections, n)`.
+    fn for_each_search_case(
+        mut case: impl FnMut(&str, f64, f64, crate::geometry::Side, &LocalSections, f64),
+    ) {
         use crate::geometry::{Roll, Side};
         let g = crate::geometry::tests::geometry();
-        let m = Material::STEEL;
-        // the real-time grid; force_at does not read the tolerance, the search gets `tol`
-        let res = Resolution::REALTIME;
-        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 4.5)] {
-            let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
-            for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
-                for k in 0..=12 {
-                    let dy = -1e-3 + k as f64 * 0.5e-3;
-                    for psi in [0.0, 0.025] {
-                        let c = g
-                            .solve(dy, psi, Roll::Equilibrium, surface)
-                            .expect("geometry");
-                        for side in [Side::Right, Side::Left] {
-                            let s = g.primary_sections(&c, side, surface);
-                            let mut yawed = Yawed::new(&s);
-                            for n in [60e3, 100e3] {
-                                let mut ivs = [Interval::default(); MAX_PATCHES];
-                                let mut sets = [StripSet::EMPTY; MAX_PATCHES];
-                                let mut p0 = [0.0; MAX_PATCHES];
-                                let mut count = 0usize;
-                                let mut force = |d: f64| {
-                                    force_at(
-                                        &mut yawed, &m, d, res, &mut ivs, &mut sets, &mut p0,
-                                        &mut count,
-                                    )
-                                    .expect("force")
-                                };
-                                let guess = hertz_guess(&s, n, &m);
-                                let mut calls = 0;
-                                let d = find_penetration(n, guess, tol, |d| {
-                                    calls += 1;
-                                    Ok(force(d))
-                                })
-                                .expect("search");
-                                // N within the tolerance, or the upper side of a jump across it
-                                assert!(force(d) / n > 1.0 - tol, "carries N");
-                                let d_ref = smallest_root_by_fine_march(n, 0.5 * d, &mut force);
-                                cases += 1;
-                                evals += calls;
-                                // a larger penetration than the smallest root (a smaller one is a
-                                // crossing that the fine march stepped over)
-                                if d / d_ref - 1.0 > tol.max(1e-4) {
-                                    misses += 1;
-                                    eprintln!(
-                                        "{surface:?} dy {dy:.1e} psi {psi} {side:?} {n} N: {d:.4e} m, \
-                                     smallest root {d_ref:.4e} m"
-                                    );
-                                }
-                            }
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for k in 0..=12 {
+                let dy = -1e-3 + k as f64 * 0.5e-3;
+                for psi in [0.0, 0.025] {
+                    let c = g
+                        .solve(dy, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.primary_sections(&c, side, surface);
+                        for n in [60e3, 100e3] {
+                            let label = format!("{surface:?} dy {dy:.1e} psi {psi} {side:?} {n} N");
+                            case(&label, dy, psi, side, &s, n);
                         }
                     }
                 }
             }
+        }
+    }
+
+    /// The force of the EKP strips at an approach, on `s` at the real-time resolution (as
+    /// [`solve_with_resolution`] evaluates it).
+    fn force_fn(s: &LocalSections) -> impl FnMut(f64) -> f64 + '_ {
+        let mut yawed = Yawed::new(s);
+        let mut ivs = [Interval::default(); MAX_PATCHES];
+        let mut sets = [StripSet::EMPTY; MAX_PATCHES];
+        let mut p0 = [0.0; MAX_PATCHES];
+        let mut count = 0usize;
+        move |d: f64| {
+            force_at(
+                &mut yawed,
+                &Material::STEEL,
+                d,
+                Resolution::REALTIME,
+                &mut ivs,
+                &mut sets,
+                &mut p0,
+                &mut count,
+            )
+            .expect("force")
+        }
+    }
+
+    /// The penetration search of the EKP on the S1002 / UIC60 1:40 pair as the real-time plant
+    /// solves it (25 x 30 elements; the cases of [`for_each_search_case`]): against the
+    /// smallest root found by a fine march from half the returned penetration (steps of 1 %).
+    /// The EKP's force is not monotone in the penetration in these sections (its width case
+    /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
+    /// miss: a returned penetration above the fine march's root (one below it is a crossing the
+    /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
+    /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
+    /// Measured (208 cases): no miss at either; 5.46 and 4.48 force evaluations per solve (on
+    /// 25 x 50 elements, before the real-time grid took 30 along x: 5.49 and 4.49).
+    /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
+    /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
+    /// instead of 8 % it took 5.05, but one case (1 m roller,
+    /// dy 0.5 mm, 25 mrad, 100 kN, and its mirror) came out 5 % above its smallest root: there
+    /// the force crosses N at 8.91e-5 m, peaks 2 % above it and falls back below N between
+    /// 9.1e-5 and 9.4e-5 m, a crossing 2.3 % of delta wide inside one 12 % step. (The earlier
+    /// search, from 0.85 of the power-law prediction at the Hertzian guess: 1 miss, 6.01
+    /// evaluations.) Bounds: the measured counts.
+    #[test]
+    fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
+        use super::super::normal::{FORCE_TOL, REALTIME_FORCE_TOL, find_penetration};
+        let m = Material::STEEL;
+        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 4.5)] {
+            let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
+            for_each_search_case(|label, _, _, _, s, n| {
+                // force_at does not read the tolerance, the search gets `tol`
+                let mut force = force_fn(s);
+                let guess = hertz_guess(s, n, &m);
+                let mut calls = 0;
+                let d = find_penetration(n, guess, tol, |d| {
+                    calls += 1;
+                    Ok(force(d))
+                })
+                .expect("search");
+                // N within the tolerance, or the upper side of a jump across it
+                assert!(force(d) / n > 1.0 - tol, "carries N");
+                let d_ref = smallest_root_by_fine_march(n, 0.5 * d, &mut force);
+                cases += 1;
+                evals += calls;
+                // a larger penetration than the smallest root (a smaller one is a crossing that
+                // the fine march stepped over)
+                if d / d_ref - 1.0 > tol.max(1e-4) {
+                    misses += 1;
+                    eprintln!("{label}: {d:.4e} m, smallest root {d_ref:.4e} m");
+                }
+            });
             let per_solve = evals as f64 / cases as f64;
             eprintln!(
                 "tolerance {tol:e}: {cases} cases: {misses} off the smallest root, \
@@ -1088,5 +1139,95 @@ mod tests {
             assert_eq!(misses, 0, "{misses} of {cases} above the smallest root");
             assert!(per_solve <= bound, "{per_solve} evaluations per solve");
         }
+    }
+
+    /// The warm start of the real-time search ([`search_penetration`] with a [`WarmStart`]),
+    /// on the cases of [`for_each_search_case`]: each case continued from its solve at the
+    /// state one contact evaluation (1 ms) of a brisk motion earlier, 20 um further left,
+    /// 0.02 mrad less yawed and 1 % less loaded (as the benchmark `both_wheels_warm`).
+    ///
+    /// Every result carries N to the tolerance (or is the upper side of a jump across it, as
+    /// the cold search's). Where it is the cold search's root (within twice the tolerance) the
+    /// patches agree with the cold ones as the tolerance lets them (area and p_max within
+    /// 2e-3); where not, both are roots (the force has two or more: the EKP's width case
+    /// switches) and the warm one is the one next to the earlier solve's, within
+    /// [`WARM_RATIO`] of its power-law prediction.
+    ///
+    /// Measured: 2.45 force evaluations per solve against the cold search's 4.48 (bound: the
+    /// measured count); 5 of the 208 cases continue another root than the cold search's
+    /// smallest, all at 25 mrad or dy 5 mm: 1.4-8.6 % deeper on four, and 28 % on the 1 m
+    /// roller at dy 5 mm, 100 kN, right wheel (1.306e-4 against 1.024e-4 m), where the force
+    /// carries N at both and falls below it between them: 20 um earlier only the deeper root
+    /// existed. The cold search there jumps to the new shallow root, the warm start stays on
+    /// the branch the contact was on until it ends.
+    #[test]
+    fn warm_start_continues_the_root_with_fewer_evaluations() {
+        use super::super::normal::{REALTIME_FORCE_TOL, WARM_RATIO, search_penetration};
+        use crate::geometry::Roll;
+        let g = crate::geometry::tests::geometry();
+        let m = Material::STEEL;
+        let tol = REALTIME_FORCE_TOL;
+        let (mut cases, mut evals, mut other_roots) = (0usize, 0usize, 0usize);
+        let solve = |s: &LocalSections, n: f64, warm: Option<WarmStart>| {
+            let mut out = std::array::from_fn(|_| Patch::empty());
+            let k = solve_with_resolution(s, n, &m, Resolution::REALTIME, warm, &mut out)
+                .expect("solve");
+            assert!(k > 0, "contact");
+            out
+        };
+        for_each_search_case(|label, dy, psi, side, s, n| {
+            let surface = s.surface;
+            let c = g
+                .solve(dy - 20e-6, psi - 0.02e-3, Roll::Equilibrium, surface)
+                .expect("geometry");
+            let before = g.primary_sections(&c, side, surface);
+            let warm = WarmStart {
+                penetration: solve(&before, 0.99 * n, None)[0].penetration,
+                normal_force: 0.99 * n,
+            };
+            let mut force = force_fn(s);
+            let mut calls = 0;
+            let d = search_penetration(
+                n,
+                || hertz_guess(s, n, &m),
+                Some(warm),
+                tol,
+                |d| {
+                    calls += 1;
+                    Ok(force(d))
+                },
+            )
+            .expect("search");
+            cases += 1;
+            evals += calls;
+            // N within the tolerance, or the upper side of a jump across it (as the cold search)
+            assert!(force(d) / n > 1.0 - tol, "{label}: carries N");
+            let cold = solve(s, n, None);
+            let hot = solve(s, n, Some(warm));
+            assert_eq!(hot[0].penetration, d, "{label}: the solve's search");
+            let d_cold = cold[0].penetration;
+            if (d / d_cold - 1.0).abs() <= 2.0 * tol {
+                let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+                let area = |p: &[Patch; MAX_PATCHES]| p.iter().map(|q| q.area).sum::<f64>();
+                let p_max =
+                    |p: &[Patch; MAX_PATCHES]| p.iter().fold(0.0_f64, |a, q| a.max(q.p_max));
+                assert!(rel(area(&hot), area(&cold)) < 2e-3, "{label}: area");
+                assert!(rel(p_max(&hot), p_max(&cold)) < 2e-3, "{label}: p_max");
+            } else {
+                other_roots += 1;
+                let predicted = warm.predict(n).expect("prediction");
+                eprintln!(
+                    "{label}: warm root {d:.4e} m, cold {d_cold:.4e} m, predicted {predicted:.4e} m"
+                );
+                assert!(force(d_cold) / n > 1.0 - tol, "{label}: the cold root");
+                assert!(d / predicted < WARM_RATIO && predicted / d < WARM_RATIO);
+            }
+        });
+        let per_solve = evals as f64 / cases as f64;
+        eprintln!(
+            "warm start: {cases} cases, {per_solve:.2} evaluations, {other_roots} other roots"
+        );
+        assert_eq!(cases, 208);
+        assert!(per_solve <= 2.5, "{per_solve} evaluations per solve");
     }
 }

@@ -13,8 +13,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, check_inputs,
-    find_penetration, kp_p0, radius_at, scale_pressure,
+    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
+    kp_p0, radius_at, scale_pressure, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, Surface, hertz};
 
@@ -243,18 +243,20 @@ pub fn solve_with_epsilon(
         material,
         epsilon,
         Resolution::FULL,
+        None,
         out,
     )
 }
 
 /// As [`solve_with_epsilon`] on the strips and elements of `res`, the approach found to its
-/// force tolerance.
+/// force tolerance, from `warm` where given.
 pub fn solve_with_epsilon_resolution(
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     epsilon: f64,
     res: Resolution,
+    warm: Option<WarmStart>,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
@@ -268,8 +270,8 @@ pub fn solve_with_epsilon_resolution(
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
     let mut count = 0usize;
-    let guess = hertz_guess(sections, normal_force, material);
-    let delta = find_penetration(normal_force, guess, res.force_tol, |delta| {
+    let guess = || hertz_guess(sections, normal_force, material);
+    let delta = search_penetration(normal_force, guess, warm, res.force_tol, |delta| {
         let delta0 = epsilon * delta;
         count = intervals(&sec.f, delta0, &mut ivs)?;
         for c in 0..count {

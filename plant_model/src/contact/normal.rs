@@ -190,13 +190,15 @@ impl Discretisation {
     }
 }
 
-/// As [`solve_normal`] with a chosen [`Discretisation`] of the KP-family patches.
+/// As [`solve_normal`] with a chosen [`Discretisation`] of the KP-family patches, their search
+/// for the approach started from `warm` where given ([`WarmStart`]; Hertz is closed-form).
 pub fn solve_normal_with(
     model: NormalModel,
     sections: &LocalSections,
     normal_force: f64,
     material: &Material,
     discretisation: Discretisation,
+    warm: Option<WarmStart>,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
     match model {
@@ -221,6 +223,7 @@ pub fn solve_normal_with(
             material,
             kp::EPSILON,
             discretisation.resolution(),
+            warm,
             out,
         ),
         NormalModel::Ekp => ekp::solve_with_resolution(
@@ -228,6 +231,7 @@ pub fn solve_normal_with(
             normal_force,
             material,
             discretisation.resolution(),
+            warm,
             out,
         ),
     }
@@ -752,6 +756,118 @@ pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
     }
 }
 
+/// The approach and normal load of an earlier solve of the same contact point: the start of the
+/// search of the next one ([`search_penetration`]). The plants keep it per wheel and contact
+/// point from one evaluation of the contact core to the next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WarmStart {
+    /// Approach delta of the earlier solve, m.
+    pub penetration: f64,
+    /// The normal load it carried, N.
+    pub normal_force: f64,
+}
+
+/// The approach carrying `target`: from `warm` by [`continue_penetration`] where it converges,
+/// otherwise (and without a warm start) by [`find_penetration`] from the guess `delta_guess`
+/// gives (computed only then). Returns the last delta evaluated, at which `force` was last
+/// called.
+pub(crate) fn search_penetration<F, G>(
+    target: f64,
+    delta_guess: G,
+    warm: Option<WarmStart>,
+    rel_tol: f64,
+    mut force: F,
+) -> Result<f64, ContactError>
+where
+    F: FnMut(f64) -> Result<f64, ContactError>,
+    G: FnOnce() -> f64,
+{
+    if let Some(w) = warm
+        && let Some(delta) = continue_penetration(target, w, rel_tol, &mut force)
+    {
+        return Ok(delta);
+    }
+    find_penetration(target, delta_guess(), rel_tol, force)
+}
+
+impl WarmStart {
+    /// The earlier approach scaled to the load `n` by the power law N ~ delta^{3/2}, where the
+    /// pair is usable (finite, positive).
+    pub(crate) fn predict(self, n: f64) -> Option<f64> {
+        let d = self.penetration * (n / self.normal_force).powf(2.0 / 3.0);
+        (d.is_finite() && d > 0.0).then_some(d)
+    }
+}
+
+/// Continues the root of an earlier solve (a warm start): from the earlier approach scaled to
+/// the new load by the power law (N ~ delta^{3/2}), at most [`WARM_EVALS`] secant steps on
+/// (ln delta, ln N), the first with exponent 3/2, the next with the exponent measured between
+/// the last two points. `None` (the caller then runs the cold search) where the warm start is
+/// not a finite positive pair, a step would change delta by more than [`WARM_RATIO`], the
+/// measured exponent leaves [1, 3] (the force is not near the power law there: a width case
+/// switching, a patch appearing), a force cannot be evaluated, or the budget is spent.
+///
+/// Where the force has more than one root (the EKP's, whose width case switches with the
+/// approach) the cold search returns the smallest; the continuation keeps the root it starts
+/// next to, so a plant follows its contact through such a fold instead of jumping between the
+/// roots from one evaluation to the next. Returns the last delta evaluated.
+pub(crate) fn continue_penetration<F>(
+    target: f64,
+    warm: WarmStart,
+    rel_tol: f64,
+    force: &mut F,
+) -> Option<f64>
+where
+    F: FnMut(f64) -> Result<f64, ContactError>,
+{
+    let WarmStart {
+        penetration,
+        normal_force,
+    } = warm;
+    if !(penetration.is_finite()
+        && penetration > 0.0
+        && normal_force.is_finite()
+        && normal_force > 0.0
+        && target.is_finite()
+        && target > 0.0)
+    {
+        return None;
+    }
+    let converged = |n: f64| n > 0.0 && ((n / target) - 1.0).abs() < rel_tol;
+    let scale = (target / normal_force).powf(2.0 / 3.0);
+    if !(1.0 / WARM_RATIO..=WARM_RATIO).contains(&scale) {
+        return None;
+    }
+    let mut d = warm.predict(target)?;
+    let mut exponent = 1.5;
+    let mut prev: Option<(f64, f64)> = None;
+    for _ in 0..WARM_EVALS {
+        if !(d > 0.0 && d <= DELTA_MAX) {
+            return None;
+        }
+        let n = force(d).ok()?;
+        if converged(n) {
+            return Some(d);
+        }
+        if !(n > 0.0 && n.is_finite()) {
+            return None;
+        }
+        if let Some((d0, n0)) = prev {
+            exponent = (n / n0).ln() / (d / d0).ln();
+            if !(1.0..=3.0).contains(&exponent) {
+                return None;
+            }
+        }
+        let ratio = (target / n).powf(1.0 / exponent);
+        if !(1.0 / WARM_RATIO..=WARM_RATIO).contains(&ratio) {
+            return None;
+        }
+        prev = Some((d, n));
+        d *= ratio;
+    }
+    None
+}
+
 /// Finds the penetration delta at which `force(delta)` equals `target` (> 0).
 ///
 /// `force` need not be monotone (the EKP's corrections switch on and off with the approach, and
@@ -921,6 +1037,11 @@ pub const FORCE_TOL: f64 = 1e-5;
 /// against [`Discretisation::Full`] (`realtime_discretisation_error_against_50x50`).
 pub const REALTIME_FORCE_TOL: f64 = 1e-3;
 const MAX_EVAL: usize = 80;
+/// Force evaluations [`continue_penetration`] may spend before the cold search takes over.
+const WARM_EVALS: usize = 3;
+/// Largest change of the approach per step of [`continue_penetration`] (and of the load's
+/// power-law scaling of the warm start), as a ratio: beyond it the earlier root says little.
+pub(crate) const WARM_RATIO: f64 = 1.25;
 /// Largest penetration [`find_penetration`] tries, m.
 const DELTA_MAX: f64 = 0.02;
 
@@ -1008,6 +1129,55 @@ pub(crate) mod tests {
     /// the strips make them about their reference point (the point inside, on an edge or a
     /// corner, beside and far outside, thin and wide), and against a midpoint quadrature away
     /// from the singularity: within 1e-13 relative.
+    /// [`continue_penetration`] on a Hertzian force law `N = k delta^{3/2}`: from a warm start
+    /// on the same law the power-law prediction is the root (one evaluation); with k 5 %
+    /// stiffer the first secant step with exponent 3/2 is exact (two); where k doubled the
+    /// needed change of delta (0.63) exceeds [`WARM_RATIO`], and where the force does not grow
+    /// with delta as a contact's does (exponent 0.2), it gives up after one and two evaluations;
+    /// a warm start that is not a finite positive pair costs none.
+    #[test]
+    fn continue_penetration_follows_a_power_law_and_gives_up_off_it() {
+        let warm = WarmStart {
+            penetration: 8.0e-5,
+            normal_force: 80.0e3,
+        };
+        let k0 = warm.normal_force / warm.penetration.powf(1.5);
+        let run = |law: &dyn Fn(f64) -> f64, w: WarmStart, target: f64| {
+            let mut calls = 0;
+            let r = continue_penetration(target, w, REALTIME_FORCE_TOL, &mut |d: f64| {
+                calls += 1;
+                Ok(law(d))
+            });
+            (r, calls)
+        };
+        let same = |d: f64| k0 * d.powf(1.5);
+        let (r, calls) = run(&same, warm, 88.0e3);
+        let root = (88.0e3 / k0).powf(2.0 / 3.0);
+        assert_eq!(calls, 1);
+        assert!((r.expect("converges") / root - 1.0).abs() < 1e-12);
+        let stiffer = |d: f64| 1.05 * k0 * d.powf(1.5);
+        let (r, calls) = run(&stiffer, warm, 80.0e3);
+        assert_eq!(calls, 2);
+        let root = (80.0e3 / (1.05 * k0)).powf(2.0 / 3.0);
+        assert!((r.expect("converges") / root - 1.0).abs() < 1e-9);
+        let doubled = |d: f64| 2.0 * k0 * d.powf(1.5);
+        assert_eq!(run(&doubled, warm, 80.0e3), (None, 1));
+        let flat = |d: f64| 0.9 * warm.normal_force * (d / warm.penetration).powf(0.2);
+        assert_eq!(run(&flat, warm, 80.0e3), (None, 2));
+        for bad in [f64::NAN, 0.0, -1.0e-5, f64::INFINITY] {
+            let w = WarmStart {
+                penetration: bad,
+                ..warm
+            };
+            assert_eq!(run(&same, w, 80.0e3), (None, 0));
+            let w = WarmStart {
+                normal_force: bad,
+                ..warm
+            };
+            assert_eq!(run(&same, w, 80.0e3), (None, 0));
+        }
+    }
+
     #[test]
     fn rect_inverse_r_pairs_the_corners_into_four_logarithms() {
         let mut checked = 0;
@@ -1370,7 +1540,9 @@ pub(crate) mod tests {
         let mut buf: [Patch; MAX_PATCHES] = core::array::from_fn(|_| Patch::empty());
         let mut run = |s: &LocalSections, n: f64, d: Option<Discretisation>| {
             let k = match d {
-                Some(d) => solve_normal_with(NormalModel::Ekp, s, n, &Material::STEEL, d, &mut buf),
+                Some(d) => {
+                    solve_normal_with(NormalModel::Ekp, s, n, &Material::STEEL, d, None, &mut buf)
+                }
                 None => ekp::solve_with_resolution(
                     s,
                     n,
@@ -1379,6 +1551,7 @@ pub(crate) mod tests {
                         strips: 45,
                         ..Resolution::FULL
                     },
+                    None,
                     &mut buf,
                 ),
             }
@@ -1483,6 +1656,7 @@ pub(crate) mod tests {
                                 n,
                                 m,
                                 Discretisation::Full,
+                                None,
                                 &mut full,
                             )
                             .expect("Hertz");

@@ -104,7 +104,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::contact::ContactError;
-use crate::contact::normal::{Discretisation, solve_normal_with};
+use crate::contact::normal::{Discretisation, WarmStart, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
@@ -217,6 +217,9 @@ pub struct CreepLaw {
     pub n_ref: f64,
     /// sqrt(a b) of the patch at `n_ref`, m.
     pub c_ref: f64,
+    /// Approach delta of the normal solution at `n_ref`, m (0: none, or a Hertzian one): the
+    /// next evaluation's warm start ([`WarmStart`]).
+    pub delta_ref: f64,
     /// Shear modulus G, Pa.
     pub g: f64,
     pub c11: f64,
@@ -452,6 +455,7 @@ impl Mechanics {
         // Until the contact core is first evaluated: a 6 mm circle, C of a/b = 1 at nu = 0.3.
         let law = CreepLaw {
             n_ref: 0.0,
+            delta_ref: 0.0,
             c_ref: 6.0e-3,
             g,
             c11: 4.12,
@@ -997,6 +1001,9 @@ pub struct ContactCore {
     /// interpolated scalars (70-100 us per wheel, closer to the exact geometry off the nodes)
     /// instead of blending them from `sections_table`; needs `geometry`.
     pub exact_sections: bool,
+    /// Start each point's search for the approach from its previous evaluation
+    /// (`RigOptions::warm_start`).
+    pub warm_start: bool,
     /// The geometry the tables were built with (for `exact_sections`).
     pub geometry: Option<Arc<ContactGeometry>>,
     pub sections: Box<LocalSections>,
@@ -1066,6 +1073,7 @@ impl ContactCore {
             discretisation: Discretisation::RealTime,
             sections_table,
             exact_sections: false,
+            warm_start: true,
             geometry: None,
             sections,
             patches: Box::new(std::array::from_fn(|_| Patch::empty())),
@@ -1231,12 +1239,19 @@ impl ContactCore {
         w: &WheelOut,
         side: Side,
     ) -> Result<Option<CreepLaw>, CoreError> {
+        // the search for the approach continues from the previous evaluation of this point
+        let warm =
+            (self.warm_start && base.n_ref > 0.0 && base.delta_ref > 0.0).then_some(WarmStart {
+                penetration: base.delta_ref,
+                normal_force: base.n_ref,
+            });
         let k = solve_normal_with(
             self.model,
             &self.sections,
             n,
             &self.material,
             self.discretisation,
+            warm,
             &mut self.patches,
         )?;
         let params = FastsimParams {
@@ -1273,6 +1288,7 @@ impl ContactCore {
         let coef = KalkerTable::get()?.lookup(pm.a / pm.b, self.material.poisson_ratio)?;
         let mut law = *base;
         law.n_ref = n;
+        law.delta_ref = pm.penetration;
         law.c_ref = (pm.a * pm.b).sqrt();
         law.c11 = coef.c11;
         law.c22 = coef.c22;

@@ -139,6 +139,14 @@ pub struct RigOptions {
     /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
     /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
     pub exact_sections: bool,
+    /// Warm start of the KP/EKP search for the approach (default on): each contact point's
+    /// search continues from its previous evaluation's approach and load
+    /// (`contact::normal::continue_penetration`, one or two force evaluations where the contact
+    /// changes smoothly) and falls back to the cold search where that does not converge. Off:
+    /// every evaluation searches from the Hertzian guess for the smallest root. The two agree
+    /// to the search's force tolerance except where the force has two roots: the warm start
+    /// then follows the one the contact was on.
+    pub warm_start: bool,
     /// Quasi-elastic multi-point contact (default on): each wheel's load split between its
     /// candidate points by elastic compatibility (`rig::mechanics` module doc; `geometry`
     /// module doc, "Candidate points"); off: all on the rigid contact point, which jumps near
@@ -159,6 +167,7 @@ impl Default for RigOptions {
             normal_model: None,
             discretisation: Discretisation::RealTime,
             exact_sections: false,
+            warm_start: true,
             two_point: true,
             sensors: SensorModels::exact(),
             seed: 0,
@@ -350,6 +359,7 @@ impl RigPlant {
             ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
         core.discretisation = options.discretisation;
         core.exact_sections = options.exact_sections;
+        core.warm_start = options.warm_start;
         let mut mech = Mechanics::new(p, table, mu, &material);
         mech.decrowning = options.decrowning;
         mech.two_point = options.two_point;
@@ -853,6 +863,42 @@ mod tests {
         }
     }
 
+    /// Largest differences of two plants stepped `steps` times by `cmd` at 1 ms: the six
+    /// contact forces (N), wheelset lateral displacement (m) and yaw (rad), the actuator forces
+    /// (N).
+    fn max_differences(
+        a: &mut RigPlant,
+        b: &mut RigPlant,
+        cmd: &Commands,
+        steps: usize,
+    ) -> [f64; 4] {
+        let mut err = [0.0f64; 4];
+        for _ in 0..steps {
+            let (ma, mb) = (a.step(cmd, 1e-3), b.step(cmd, 1e-3));
+            let (ca, cb) = (ma.contact, mb.contact);
+            for (x, y) in [
+                (ca.vertical_left, cb.vertical_left),
+                (ca.vertical_right, cb.vertical_right),
+                (ca.lateral_left, cb.lateral_left),
+                (ca.lateral_right, cb.lateral_right),
+                (ca.longitudinal_left, cb.longitudinal_left),
+                (ca.longitudinal_right, cb.longitudinal_right),
+            ] {
+                err[0] = err[0].max((x - y).abs());
+            }
+            err[1] = err[1].max((ma.wheelset_lateral - mb.wheelset_lateral).abs());
+            err[2] = err[2].max((ma.wheelset_yaw - mb.wheelset_yaw).abs());
+            for (x, y) in [
+                (ma.vertical_left_force, mb.vertical_left_force),
+                (ma.vertical_right_force, mb.vertical_right_force),
+                (ma.lateral_force, mb.lateral_force),
+            ] {
+                err[3] = err[3].max((x - y).abs());
+            }
+        }
+        err
+    }
+
     /// The substep criteria against the earlier, finer ones (THETA_OSC 0.5, THETA_CREEP 1:
     /// 3 substeps per 1 ms at 30 m/s where these take 2; 9 against 5 at 10 m/s): the same
     /// 0.3 s from the offset start (80 / 90 kN, wheelset 2 mm / 2 mrad off, lateral and yaw
@@ -896,30 +942,7 @@ mod tests {
                     traction_torque: 0.0,
                     differential_torque: 0.0,
                 };
-                let mut err = [0.0f64; 4];
-                for _ in 0..300 {
-                    let (ma, mb) = (a.step(&cmd, 1e-3), b.step(&cmd, 1e-3));
-                    let (ca, cb) = (ma.contact, mb.contact);
-                    for (x, y) in [
-                        (ca.vertical_left, cb.vertical_left),
-                        (ca.vertical_right, cb.vertical_right),
-                        (ca.lateral_left, cb.lateral_left),
-                        (ca.lateral_right, cb.lateral_right),
-                        (ca.longitudinal_left, cb.longitudinal_left),
-                        (ca.longitudinal_right, cb.longitudinal_right),
-                    ] {
-                        err[0] = err[0].max((x - y).abs());
-                    }
-                    err[1] = err[1].max((ma.wheelset_lateral - mb.wheelset_lateral).abs());
-                    err[2] = err[2].max((ma.wheelset_yaw - mb.wheelset_yaw).abs());
-                    for (x, y) in [
-                        (ma.vertical_left_force, mb.vertical_left_force),
-                        (ma.vertical_right_force, mb.vertical_right_force),
-                        (ma.lateral_force, mb.lateral_force),
-                    ] {
-                        err[3] = err[3].max((x - y).abs());
-                    }
-                }
+                let err = max_differences(&mut a, &mut b, &cmd, 300);
                 eprintln!(
                     "{model:?} {v} m/s: contact forces {:.1} N, lateral {:.2e} m, yaw {:.2e} rad, \
                      actuator forces {:.1} N",
@@ -940,6 +963,106 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The warm start of the contact core's search for the approach (`warm_start`, default on)
+    /// against the cold search, evaluation by evaluation along a plant run: the EKP plant with
+    /// the warm start over 0.3 s from the offset start of
+    /// `substeps_agree_with_the_finer_criteria` (same commands), at 30 and 10 m/s; after every
+    /// step the contact core is evaluated once more on the step's end, warm (from the plant's
+    /// laws) and cold, for every point that carries load.
+    ///
+    /// Every law has its approach (`delta_ref`). Where the two searches find the same root
+    /// (approach within 2e-3) they agree to the force tolerance 1e-3: patch size c_ref within
+    /// 2e-3, the FASTSIM correction of the creep forces within 2e-3 of mu N (measured 6.3e-4
+    /// and 3.2e-4). Where they do not, the EKP's force has two roots there (its width case
+    /// switches): the cold search takes the smallest at each state, and went back and forth
+    /// between them from one millisecond to the next at 30 m/s near t = 0.17 s (approach
+    /// 1.090e-4, 0.999e-4, ..., 1.083e-4 m on the right wheel, c_ref 5.48-5.59 mm), where the
+    /// warm start stayed on one (1.064e-4 m). Measured: 15 of 1200 point evaluations on another
+    /// root (bound: 15), up to 18 % apart in approach and 3.3 % in c_ref.
+    ///
+    /// (Two plants, one warm and one cold, part by more: over 0.3 s 15.6 um lateral and 390 N
+    /// of contact force at 30 m/s, from those evaluations and from force differences of about
+    /// 1e-4 of the creep forces per evaluation elsewhere.)
+    #[test]
+    fn warm_start_agrees_with_the_cold_search_and_keeps_its_root() {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
+        let grid = TableGrid {
+            y_min: -0.008,
+            y_max: 0.008,
+            ny: 33,
+            psi_min: -0.04,
+            psi_max: 0.04,
+            npsi: 9,
+        };
+        let base = RigPlant::with_options(
+            &rig,
+            RigOptions {
+                normal_model: Some(NormalModel::Ekp),
+                grid,
+                ..RigOptions::default()
+            },
+        )
+        .expect("plant");
+        assert!(base.core.warm_start, "on by default");
+        let mu_n = base.core.mu * 85.0e3;
+        let mut worst = [0.0f64; 3];
+        let (mut points, mut other_roots) = (0usize, 0usize);
+        let rel = |x: f64, y: f64| (x / y - 1.0).abs();
+        for v in [30.0, 10.0] {
+            let mut a = base.clone();
+            a.preload(80.0e3, 90.0e3);
+            a.set_speed(v);
+            a.set_wheelset(2.0e-3, 2.0e-3);
+            let cmd = Commands {
+                lateral_current: 1.0e-3,
+                yaw_torque: 500.0,
+                ..Commands::default()
+            };
+            for _ in 0..300 {
+                a.step(&cmd, 1e-3);
+                let (e, y, psi) = (a.last, a.state[YW], a.state[PSW]);
+                let (mut warm, mut cold) = (a.clone(), a.clone());
+                cold.core.warm_start = false;
+                for p in [&mut warm, &mut cold] {
+                    p.core.update(&mut p.mech, y, psi, &e).expect("core");
+                }
+                for i in 0..2 {
+                    for k in 0..crate::geometry::NCAND {
+                        let n = e.wheels[i].point_n[k];
+                        if !(n > 1.0) || (k > 0 && !a.mech.two_point) {
+                            continue;
+                        }
+                        let (lw, lc) = (warm.mech.law(i, k), cold.mech.law(i, k));
+                        assert!(lw.delta_ref > 0.0 && lc.delta_ref > 0.0, "{lw:?}");
+                        points += 1;
+                        if rel(lw.delta_ref, lc.delta_ref) > 2e-3 {
+                            other_roots += 1;
+                            continue;
+                        }
+                        let dc = (0..3)
+                            .map(|j| (lw.correction[j] - lc.correction[j]).abs() * n)
+                            .fold(0.0, f64::max);
+                        for (w, d) in worst.iter_mut().zip([
+                            rel(lw.delta_ref, lc.delta_ref),
+                            rel(lw.c_ref, lc.c_ref),
+                            dc / mu_n,
+                        ]) {
+                            *w = w.max(d);
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "warm start: {points} point evaluations, {other_roots} on another root; same root: \
+             approach {:.1e}, c_ref {:.1e}, correction {:.1e} of mu N",
+            worst[0], worst[1], worst[2]
+        );
+        assert!(points > 600, "{points}");
+        assert!(worst[1] < 2e-3 && worst[2] < 2e-3, "{worst:?}");
+        assert!(other_roots <= 15, "{other_roots} on another root");
     }
 
     /// `exact_sections` (sections by `sections_at` at every evaluation) and the sections table
