@@ -28,6 +28,16 @@ pub const ALPHA: f64 = 0.01;
 /// guess reach them ([`Yawed::up_to`]); a deeper approach completes them.
 const WIDTH_REACH: f64 = 2.0;
 
+/// A yawed strip's dip below its lateral section is neglected where its bound
+/// ([`Yawed::up_to`]) is at most this, m: 2e-6 of the smallest approaches of a loaded wheel
+/// (50 um), so the force it could change lies far below the real-time search's tolerance
+/// (test `negligible_dips_change_the_patch_below_the_tolerance`: 2.7e-8 of it at 0.1 and
+/// 0.3 mrad). It spares the dips of the nearly unyawed wheelset a plant runs with (0.1 mrad:
+/// bounds of about 10 pm on the tread, where the rail's slope is 0.05); the bound grows with
+/// the square of yaw and of the rail's slope, so from about 0.4 mrad on the tread, and at far
+/// smaller yaw where the profile is steep, every dip is computed.
+pub(crate) const DIP_NEGLIGIBLE: f64 = 1e-10;
+
 /// Newton steps of the strip edges stop below this step, m ([`Yawed::strip_ends`]).
 const NEWTON_STEP: f64 = 1e-9;
 
@@ -140,72 +150,83 @@ impl Yawed {
 
     /// `f_width = f + strip_floor` on the samples where it can lie below `level` and two
     /// samples either side of them (what the interpolation between them reads), f elsewhere;
-    /// sets `exact_below`. See [`Yawed::up_to`].
+    /// sets `exact_below`. See [`Yawed::up_to`]. Dips whose bound is at most
+    /// [`DIP_NEGLIGIBLE`] are neglected at every level (f there).
     fn fill_width(&mut self, level: f64) {
+        self.fill_width_neglecting(level, DIP_NEGLIGIBLE);
+    }
+
+    /// [`Yawed::fill_width`] with the dips of bound at most `negligible` neglected.
+    fn fill_width_neglecting(&mut self, level: f64, negligible: f64) {
         const N: usize = SECTION_SAMPLES;
         let f = &self.sec.f;
         // a level that is not a finite number (infinite or NaN) asks for the complete f_width
         let partial = level.is_finite();
-        let mut need = [!partial; N];
+        let mut need = [false; N];
+        let mut neglected = [false; N];
         let mut exact_below = f64::INFINITY;
-        if partial {
-            let z = &self.z_rail;
-            let rcw_max = self.sec.r_wheel.v.iter().fold(0.0_f64, |a, &r| a.max(r));
-            let inv_rcr = if self.sec.rail {
-                0.0
-            } else {
-                1.0 / self
-                    .sec
-                    .r_roller
-                    .v
-                    .iter()
-                    .fold(f64::INFINITY, |a, &r| a.min(r))
-            };
-            let mut slope = [0.0; N - 1];
-            for i in 0..N - 1 {
-                let secant = (z.v[i + 1] - z.v[i]) / (z.y[i + 1] - z.y[i]);
-                slope[i] = 1.5 * secant.abs() + z.d1[i].abs() + z.d1[i + 1].abs();
+        let z = &self.z_rail;
+        let rcw_max = self.sec.r_wheel.v.iter().fold(0.0_f64, |a, &r| a.max(r));
+        let inv_rcr = if self.sec.rail {
+            0.0
+        } else {
+            1.0 / self
+                .sec
+                .r_roller
+                .v
+                .iter()
+                .fold(f64::INFINITY, |a, &r| a.min(r))
+        };
+        let mut slope = [0.0; N - 1];
+        for i in 0..N - 1 {
+            let secant = (z.v[i + 1] - z.v[i]) / (z.y[i + 1] - z.y[i]);
+            slope[i] = 1.5 * secant.abs() + z.d1[i].abs() + z.d1[i + 1].abs();
+        }
+        let reach = 0.5 * rcw_max * self.sin.abs();
+        // the intervals holding y cos psi -+ reach (as Curve::index) move up with k: their
+        // largest slope by a sliding-window maximum (indices of decreasing slopes)
+        let mut window = [0usize; N - 1];
+        let (mut head, mut tail) = (0usize, 0usize);
+        let (mut lo, mut hi) = (0usize, 0usize);
+        let mut pushed = 0usize;
+        for k in 0..N {
+            let yc = f.y[k] * self.cos;
+            while lo + 1 < N - 1 && z.y[lo + 1] <= yc - reach {
+                lo += 1;
             }
-            let reach = 0.5 * rcw_max * self.sin.abs();
-            // the intervals holding y cos psi -+ reach (as Curve::index) move up with k: their
-            // largest slope by a sliding-window maximum (indices of decreasing slopes)
-            let mut window = [0usize; N - 1];
-            let (mut head, mut tail) = (0usize, 0usize);
-            let (mut lo, mut hi) = (0usize, 0usize);
-            let mut pushed = 0usize;
-            for k in 0..N {
-                let yc = f.y[k] * self.cos;
-                while lo + 1 < N - 1 && z.y[lo + 1] <= yc - reach {
-                    lo += 1;
+            while hi + 1 < N - 1 && z.y[hi + 1] <= yc + reach {
+                hi += 1;
+            }
+            while pushed <= hi {
+                while tail > head && slope[window[tail - 1]] <= slope[pushed] {
+                    tail -= 1;
                 }
-                while hi + 1 < N - 1 && z.y[hi + 1] <= yc + reach {
-                    hi += 1;
-                }
-                while pushed <= hi {
-                    while tail > head && slope[window[tail - 1]] <= slope[pushed] {
-                        tail -= 1;
-                    }
-                    window[tail] = pushed;
-                    tail += 1;
-                    pushed += 1;
-                }
-                while window[head] < lo {
-                    head += 1;
-                }
-                let m = slope[window[head]];
-                let t = m * self.sin;
-                let ys = f.y[k] * self.sin;
-                let lowest = f.v[k] - (0.5 * rcw_max * t * t + ys * ys * inv_rcr);
-                if lowest >= level {
-                    exact_below = exact_below.min(lowest);
-                } else {
-                    need[k.saturating_sub(2)..(k + 3).min(N)].fill(true);
-                }
+                window[tail] = pushed;
+                tail += 1;
+                pushed += 1;
+            }
+            while window[head] < lo {
+                head += 1;
+            }
+            let m = slope[window[head]];
+            let t = m * self.sin;
+            let ys = f.y[k] * self.sin;
+            // the dip is at least -bound
+            let bound = 0.5 * rcw_max * t * t + ys * ys * inv_rcr;
+            if bound <= negligible {
+                neglected[k] = true;
+                continue;
+            }
+            let lowest = f.v[k] - bound;
+            if partial && lowest >= level {
+                exact_below = exact_below.min(lowest);
+            } else {
+                need[k.saturating_sub(2)..(k + 3).min(N)].fill(true);
             }
         }
         let mut w = f.v;
         for k in 0..N {
-            if need[k] {
+            if need[k] && !neglected[k] {
                 w[k] += self.strip_floor(f.y[k]);
             }
         }
@@ -927,6 +948,77 @@ mod tests {
         );
         assert_eq!(cases, 72);
         assert!(share > 0.2, "{share}");
+    }
+
+    /// The dips neglected by [`DIP_NEGLIGIBLE`] at the small yaw a plant runs with: S1002 on
+    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 0.1 and 0.3 mrad, both wheels, against
+    /// every dip computed. The lateral extent f_width differs by no more than the constant,
+    /// and the force of the EKP strips at the approach of an 80 kN solve by less than 1e-6 of
+    /// it (the real-time search's tolerance is 1e-3). Measured: f_width within 7.8e-12 m, the
+    /// force within 2.7e-8; of the samples with a dip, 2143 neglected and 5355 computed (the
+    /// bound exceeds the constant where the rail's slope, or y on the roller, is larger).
+    #[test]
+    fn negligible_dips_change_the_patch_below_the_tolerance() {
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
+        let m = Material::STEEL;
+        let (mut cases, mut neglected, mut computed) = (0usize, 0usize, 0usize);
+        let (mut worst_f, mut worst_n) = (0.0f64, 0.0f64);
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for dy in [-1e-3, 0.0, 1e-3, 2.5e-3, 4e-3, 5e-3] {
+                for psi in [1e-4, 3e-4] {
+                    let c = g
+                        .solve(dy, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.primary_sections(&c, side, surface);
+                        let mut out = std::array::from_fn(|_| Patch::empty());
+                        solve_with_resolution(&s, 80e3, &m, Resolution::FULL, None, &mut out)
+                            .expect("solve");
+                        let delta = out[0].penetration;
+                        let mut rule = Yawed::new(&s);
+                        let mut every = Yawed::new(&s);
+                        every.fill_width_neglecting(f64::INFINITY, 0.0);
+                        for k in 0..SECTION_SAMPLES {
+                            let d = (rule.f_width.v[k] - every.f_width.v[k]).abs();
+                            worst_f = worst_f.max(d);
+                            if rule.f_width.v[k] == rule.sec.f.v[k] && d > 0.0 {
+                                neglected += 1;
+                            } else if d == 0.0 && every.f_width.v[k] != every.sec.f.v[k] {
+                                computed += 1;
+                            }
+                        }
+                        let force = |y: &mut Yawed| {
+                            let mut ivs = [Interval::default(); MAX_PATCHES];
+                            let mut sets = [StripSet::EMPTY; MAX_PATCHES];
+                            let mut p0 = [0.0; MAX_PATCHES];
+                            let mut count = 0usize;
+                            force_at(
+                                y,
+                                &m,
+                                delta,
+                                Resolution::FULL,
+                                &mut ivs,
+                                &mut sets,
+                                &mut p0,
+                                &mut count,
+                            )
+                            .expect("force")
+                        };
+                        let (a, b) = (force(&mut rule), force(&mut every));
+                        worst_n = worst_n.max((a / b - 1.0).abs());
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{cases} sections: {neglected} dips neglected, {computed} computed; f_width within \
+             {worst_f:.2e} m, force within {worst_n:.2e}"
+        );
+        assert_eq!(cases, 48);
+        assert!(worst_f <= DIP_NEGLIGIBLE, "{worst_f}");
+        assert!(worst_n < 1e-6, "{worst_n}");
     }
 
     /// The dip of a yawed strip below its lateral section, against the parabola by hand: on the
