@@ -1031,7 +1031,7 @@ mod tests {
                 for i in 0..2 {
                     for k in 0..crate::geometry::NCAND {
                         let n = e.wheels[i].point_n[k];
-                        if !(n > 1.0) || (k > 0 && !a.mech.two_point) {
+                        if n.is_nan() || n <= 1.0 || (k > 0 && !a.mech.two_point) {
                             continue;
                         }
                         let (lw, lc) = (warm.mech.law(i, k), cold.mech.law(i, k));
