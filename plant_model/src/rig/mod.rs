@@ -781,14 +781,7 @@ mod tests {
                 &rig,
                 RigOptions {
                     normal_model: Some(model),
-                    grid: TableGrid {
-                        y_min: -0.008,
-                        y_max: 0.008,
-                        ny: 33,
-                        psi_min: -0.04,
-                        psi_max: 0.04,
-                        npsi: 9,
-                    },
+                    grid: coarse_grid(),
                     ..RigOptions::default()
                 },
             )
@@ -863,6 +856,34 @@ mod tests {
         }
     }
 
+    /// The benchmarks' coarse table grid (+-8 mm in 33, +-40 mrad in 9): a step's cost does not
+    /// depend on the grid, and the table builds fast.
+    fn coarse_grid() -> TableGrid {
+        TableGrid {
+            y_min: -0.008,
+            y_max: 0.008,
+            ny: 33,
+            psi_min: -0.04,
+            psi_max: 0.04,
+            npsi: 9,
+        }
+    }
+
+    /// The offset start of the comparison tests: 80 / 90 kN, wheelset 2 mm / 2 mrad off, at
+    /// `v` m/s; and its commands (lateral valve 1 mA, yaw torque 500 N m).
+    fn offset_start(base: &RigPlant, v: f64) -> (RigPlant, Commands) {
+        let mut p = base.clone();
+        p.preload(80.0e3, 90.0e3);
+        p.set_speed(v);
+        p.set_wheelset(2.0e-3, 2.0e-3);
+        let cmd = Commands {
+            lateral_current: 1.0e-3,
+            yaw_torque: 500.0,
+            ..Commands::default()
+        };
+        (p, cmd)
+    }
+
     /// Largest differences of two plants stepped `steps` times by `cmd` at 1 ms: the six
     /// contact forces (N), wheelset lateral displacement (m) and yaw (rad), the actuator forces
     /// (N).
@@ -909,14 +930,7 @@ mod tests {
     #[test]
     fn substeps_agree_with_the_finer_criteria() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = TableGrid {
-            y_min: -0.008,
-            y_max: 0.008,
-            ny: 33,
-            psi_min: -0.04,
-            psi_max: 0.04,
-            npsi: 9,
-        };
+        let grid = coarse_grid();
         for model in [NormalModel::Hertz, NormalModel::Ekp] {
             let base = RigPlant::with_options(
                 &rig,
@@ -928,20 +942,9 @@ mod tests {
             )
             .expect("plant");
             for v in [30.0, 10.0] {
-                let mut a = base.clone();
-                a.preload(80.0e3, 90.0e3);
-                a.set_speed(v);
-                a.set_wheelset(2.0e-3, 2.0e-3);
+                let (mut a, cmd) = offset_start(&base, v);
                 let mut b = a.clone();
                 b.theta = (0.5, 1.0);
-                let cmd = Commands {
-                    vertical_left_current: 0.0,
-                    vertical_right_current: 0.0,
-                    lateral_current: 1.0e-3,
-                    yaw_torque: 500.0,
-                    traction_torque: 0.0,
-                    differential_torque: 0.0,
-                };
                 let err = max_differences(&mut a, &mut b, &cmd, 300);
                 eprintln!(
                     "{model:?} {v} m/s: contact forces {:.1} N, lateral {:.2e} m, yaw {:.2e} rad, \
@@ -988,14 +991,7 @@ mod tests {
     #[test]
     fn warm_start_agrees_with_the_cold_search_and_keeps_its_root() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = TableGrid {
-            y_min: -0.008,
-            y_max: 0.008,
-            ny: 33,
-            psi_min: -0.04,
-            psi_max: 0.04,
-            npsi: 9,
-        };
+        let grid = coarse_grid();
         let base = RigPlant::with_options(
             &rig,
             RigOptions {
@@ -1011,15 +1007,7 @@ mod tests {
         let (mut points, mut other_roots) = (0usize, 0usize);
         let rel = |x: f64, y: f64| (x / y - 1.0).abs();
         for v in [30.0, 10.0] {
-            let mut a = base.clone();
-            a.preload(80.0e3, 90.0e3);
-            a.set_speed(v);
-            a.set_wheelset(2.0e-3, 2.0e-3);
-            let cmd = Commands {
-                lateral_current: 1.0e-3,
-                yaw_torque: 500.0,
-                ..Commands::default()
-            };
+            let (mut a, cmd) = offset_start(&base, v);
             for _ in 0..300 {
                 a.step(&cmd, 1e-3);
                 let (e, y, psi) = (a.last, a.state[YW], a.state[PSW]);
@@ -1072,14 +1060,7 @@ mod tests {
     #[test]
     fn exact_sections_match_the_table_at_its_nodes() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = TableGrid {
-            y_min: -0.008,
-            y_max: 0.008,
-            ny: 33,
-            psi_min: -0.04,
-            psi_max: 0.04,
-            npsi: 9,
-        };
+        let grid = coarse_grid();
         for model in [NormalModel::Hertz, NormalModel::Ekp] {
             let options = RigOptions {
                 normal_model: Some(model),
