@@ -141,8 +141,9 @@ pub struct RigOptions {
     pub exact_sections: bool,
     /// Warm start of the KP/EKP search for the approach (default on): each contact point's
     /// search continues from its previous evaluation's approach and load
-    /// (`contact::normal::continue_penetration`, one or two force evaluations where the contact
-    /// changes smoothly) and falls back to the cold search where that does not converge. Off:
+    /// (`contact::normal::continue_penetration`: 3.0 force evaluations per solve against the
+    /// cold search's 5.1 on a plant run near the centre, BENCHMARKS.md) and falls back to the
+    /// cold search where that does not converge. Off:
     /// every evaluation searches from the Hertzian guess for the smallest root. The two agree
     /// to the search's force tolerance except where the force has two roots: the warm start
     /// then follows the one the contact was on.
