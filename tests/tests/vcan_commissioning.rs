@@ -280,40 +280,87 @@ fn rig_variant(dir: &Path, from: &str, to: &str) -> PathBuf {
 }
 
 /// candump on both interfaces into a file (`-L`: the log format; a large receive buffer so
-/// nothing is dropped), until [`Capture::stop`].
+/// nothing is dropped; `stdbuf -oL`: a line per frame as it is read), until [`Capture::stop`].
 struct Capture {
     child: Child,
     file: PathBuf,
 }
 
+/// How long the capture may take to show what it waits for before the test fails: far beyond
+/// any stall of the emulated guest, so it only ends a run that would never show it.
+const CAPTURE_WAIT: Duration = Duration::from_secs(60);
+
 fn start_capture(ifaces: &[String], file: &Path) -> Capture {
     let out = std::fs::File::create(file).expect("capture file");
-    let child = Command::new("candump")
-        .args(["-L", "-r", "4194304"])
+    let child = Command::new("stdbuf")
+        .args(["-oL", "candump", "-L", "-r", "4194304"])
         .args(ifaces)
         .stdout(out)
         .stderr(Stdio::inherit())
         .spawn()
-        .expect("spawn candump (can-utils): tests/vcan/run.sh puts it on PATH");
-    // candump has opened its sockets once it is waiting; give it a moment under emulation.
-    thread::sleep(Duration::from_millis(500));
-    Capture {
+        .expect("spawn stdbuf candump (coreutils, can-utils): tests/vcan/run.sh puts it on PATH");
+    let capture = Capture {
         child,
         file: file.to_path_buf(),
-    }
+    };
+    // candump listens once a frame of every interface is in the file: the drives of the
+    // virtual rig heartbeat on both from their boot on.
+    capture.wait_for("a frame of every interface", |lines| {
+        ifaces
+            .iter()
+            .all(|i| lines.iter().any(|l| l.split_whitespace().nth(1) == Some(i)))
+    });
+    capture
 }
 
 impl Capture {
-    /// Ends candump with SIGINT (it then flushes its output) and returns the capture.
-    fn stop(mut self) -> PathBuf {
-        thread::sleep(Duration::from_millis(300));
-        let pid = self.child.id().to_string();
+    /// Polls the capture until `done` holds for its lines.
+    fn wait_for(&self, what: &str, done: impl Fn(&[&str]) -> bool) {
+        let t0 = Instant::now();
+        loop {
+            let text = std::fs::read_to_string(&self.file).expect("read the capture");
+            // Only whole lines: candump may be half-way through one.
+            let whole = text.rfind('\n').map_or("", |end| &text[..end]);
+            let lines: Vec<&str> = whole.lines().collect();
+            if done(&lines) {
+                return;
+            }
+            assert!(
+                t0.elapsed() < CAPTURE_WAIT,
+                "candump: no {what} in {} after {CAPTURE_WAIT:?}",
+                self.file.display()
+            );
+            thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits until the run's last frames are in the capture, then ends candump with SIGINT
+    /// and returns the capture. The last frames: the heartbeat "stopped" (state 0x04) of every
+    /// drive, which each sends at once on the controller's NMT stop after the last tick. On
+    /// each interface candump keeps the order of sending, so every SYNC, command and
+    /// feedback of the run (all sent before that NMT stop, feedback answered before it was
+    /// read) is then in the file.
+    fn stop(self, can: &rig_config::rig::CanConfig) -> PathBuf {
+        let stopped: Vec<String> = can
+            .plans()
+            .iter()
+            .map(|p| format!("{:03X}#{:02X}", p.heartbeat, NmtState::Stopped.byte()))
+            .collect();
+        self.wait_for("stopped heartbeat of every drive", |lines| {
+            stopped.iter().all(|hb| {
+                lines
+                    .iter()
+                    .any(|l| l.split_whitespace().nth(2) == Some(hb.as_str()))
+            })
+        });
+        let mut child = self.child;
+        let pid = child.id().to_string();
         let ok = Command::new("kill")
             .args(["-INT", &pid])
             .status()
             .is_ok_and(|s| s.success());
         assert!(ok, "kill -INT {pid} (candump)");
-        let status = self.child.wait().expect("wait for candump");
+        let status = child.wait().expect("wait for candump");
         eprintln!("candump: {status}");
         self.file
     }
@@ -518,7 +565,7 @@ fn vcan_the_default_test_and_every_injected_fault_end_as_expected() {
     );
     let capture = start_capture(&ifaces, &dir.path().join("default.log"));
     let run = run_controller(&ifaces, hb_2s, 0.5, &dir.path().join("default.mcap"));
-    let capture = capture.stop();
+    let capture = capture.stop(&can);
     let s = &run.summary;
     assert!(s["ticks"].as_u64().is_some_and(|t| t >= 499), "{s}");
     assert_eq!(s["alarms"], 0, "{s}");
