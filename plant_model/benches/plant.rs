@@ -10,7 +10,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rig_plant::contact::NormalModel;
 use rig_plant::plant::Commands;
-use rig_plant::rig::{RigOptions, RigPlant};
+use rig_plant::rig::{CoreOptions, RigOptions, RigPlant};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -30,8 +30,11 @@ fn plant(model: NormalModel, two_point: bool, y: f64) -> RigPlant {
     let mut p = RigPlant::with_options(
         &rig,
         RigOptions {
-            normal_model: Some(model),
-            two_point,
+            core: CoreOptions {
+                normal_model: Some(model),
+                two_point,
+                ..CoreOptions::default()
+            },
             ..RigOptions::default()
         },
     )

@@ -11,17 +11,17 @@
 //! Arguments: model (`hertz`, `kp`, `ekp`), seconds (default 10), then any of the flags `coarse`
 //! (the benchmarks' coarse table grid: the step's cost does not depend on the grid, the build
 //! is faster), `full` (50 x 50 patches), `exact` (sections by `sections_at` at every contact
-//! evaluation), `cold` (no warm start of the KP/EKP search, `RigOptions::warm_start` off),
+//! evaluation), `cold` (no warm start of the KP/EKP search, `CoreOptions::warm_start` off),
 //! `every-step` (the contact core at every 1 ms step instead of every 10th,
-//! `RigOptions::contact_interval` 1), `single` (one contact point per wheel instead of the default two-point
-//! contact, `RigOptions::two_point` off). It also prints the largest wheelset lateral
+//! `CoreOptions::contact_interval` 1), `single` (one contact point per wheel instead of the default two-point
+//! contact, `CoreOptions::two_point` off). It also prints the largest wheelset lateral
 //! displacement, yaw and left-wheel forces over the second half of the run.
 
 use rig_plant::contact::NormalModel;
 use rig_plant::contact::normal::Discretisation;
 use rig_plant::geometry::TableGrid;
 use rig_plant::plant::Commands;
-use rig_plant::rig::{RigOptions, RigPlant};
+use rig_plant::rig::{CoreOptions, RigOptions, RigPlant};
 use std::time::Instant;
 
 fn main() {
@@ -50,17 +50,19 @@ fn main() {
     let mut p = RigPlant::with_options(
         &rig,
         RigOptions {
-            normal_model: Some(model),
-            grid,
-            discretisation: if flag("full") {
-                Discretisation::Full
-            } else {
-                Discretisation::RealTime
+            core: CoreOptions {
+                normal_model: Some(model),
+                grid,
+                discretisation: if flag("full") {
+                    Discretisation::Full
+                } else {
+                    Discretisation::RealTime
+                },
+                exact_sections: flag("exact"),
+                warm_start: !flag("cold"),
+                contact_interval: if flag("every-step") { 1 } else { 10 },
+                two_point: !flag("single"),
             },
-            exact_sections: flag("exact"),
-            warm_start: !flag("cold"),
-            contact_interval: if flag("every-step") { 1 } else { 10 },
-            two_point: !flag("single"),
             ..RigOptions::default()
         },
     )

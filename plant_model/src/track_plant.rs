@@ -36,13 +36,12 @@
 //! fastest, the wheelset yaw on 2 b^2 k_x, 158 rad/s) only. Deterministic and allocation-free
 //! in `step`.
 
-use crate::contact::normal::Discretisation;
-use crate::contact::{NormalModel, Surface};
-use crate::geometry::{GeometryTable, TableGrid};
+use crate::contact::Surface;
+use crate::geometry::GeometryTable;
 use crate::plant::ContactForces;
 use crate::rig::mechanics::{
-    BogieLoads, ContactCore, Environment, Eval, Mechanics, NM, OMW, PHB, PSB, PSBD, PSW, YB, YBD,
-    YW, ZB, rk4,
+    BogieLoads, ContactCore, CoreOptions, Environment, Eval, Mechanics, NM, OMW, PHB, PSB, PSBD,
+    PSW, YB, YBD, YW, ZB,
 };
 use crate::rig::{
     PlantFaults, RigPlantError, THETA_CREEP, THETA_OSC, body_params, check_body, check_positive,
@@ -67,19 +66,8 @@ pub struct TrackOptions {
     pub bogie_yaw_damping: f64,
     /// Half the bogie wheelbase a, m.
     pub semi_wheelbase: f64,
-    /// Steps between contact-core evaluations.
-    pub contact_interval: u32,
-    pub grid: TableGrid,
-    /// Normal model; `None`: the rig file's.
-    pub normal_model: Option<NormalModel>,
-    /// Patch discretisation of KP/EKP in the contact core (as [`crate::rig::RigOptions`]).
-    pub discretisation: Discretisation,
-    /// Sections by `sections_at` at every evaluation (as [`crate::rig::RigOptions`]).
-    pub exact_sections: bool,
-    /// Warm start of the KP/EKP search for the approach (as [`crate::rig::RigOptions`]).
-    pub warm_start: bool,
-    /// Quasi-elastic multi-point contact, default on (as [`crate::rig::RigOptions`]).
-    pub two_point: bool,
+    /// The contact core's options and schedule (as the rig plant's).
+    pub core: CoreOptions,
 }
 
 impl TrackOptions {
@@ -98,13 +86,7 @@ impl TrackOptions {
             bogie_yaw_stiffness: 2.0 * ps.half_gauge_b_m * ps.half_gauge_b_m * ps.kx_n_per_m,
             bogie_yaw_damping: 2.0e5,
             semi_wheelbase: 1.35,
-            contact_interval: 10,
-            grid: TableGrid::default(),
-            normal_model: None,
-            discretisation: Discretisation::RealTime,
-            exact_sections: false,
-            warm_start: true,
-            two_point: true,
+            core: CoreOptions::default(),
         }
     }
 }
@@ -148,7 +130,7 @@ impl TrackPlant {
         options: TrackOptions,
     ) -> Result<TrackPlant, RigPlantError> {
         let geometry = crate::setup::contact_geometry(rig)?;
-        let table = GeometryTable::build(&geometry, Surface::Rail, options.grid)?;
+        let table = GeometryTable::build(&geometry, Surface::Rail, options.core.grid)?;
         Self::with_table(rig, table, run, options)
     }
 
@@ -166,13 +148,6 @@ impl TrackPlant {
                 expected: "built for the rail (infinite radius)",
             });
         }
-        if options.contact_interval == 0 {
-            return Err(RigPlantError::Parameter {
-                name: "contact_interval",
-                value: 0.0,
-                expected: ">= 1",
-            });
-        }
         for (name, v) in [
             ("axle_load", options.axle_load),
             ("carbody_height", options.carbody_height),
@@ -187,19 +162,7 @@ impl TrackPlant {
         }
         let p = body_params(rig);
         check_body(&p)?;
-        let material = crate::setup::material(rig);
-        let mu = rig.config.contact.friction_coefficient;
-        let model = options
-            .normal_model
-            .unwrap_or_else(|| crate::setup::normal_model(rig));
-        let geometry = crate::setup::contact_geometry(rig)?;
-        let mut core =
-            ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
-        core.discretisation = options.discretisation;
-        core.exact_sections = options.exact_sections;
-        core.warm_start = options.warm_start;
-        let mut mech = Mechanics::new(p, table, mu, &material);
-        mech.two_point = options.two_point;
+        let (core, mech) = options.core.build(rig, p, table)?;
         let osc_rate = (2.0 * p.b * p.b * p.kx / p.iz_w)
             .max(2.0 * p.kx / p.m_w)
             .max(2.0 * p.ky / p.m_w)
@@ -306,7 +269,7 @@ impl TrackPlant {
         let mut e0 = self.mech.eval(&s, &env, &loads);
         if self.core.refresh(
             self.tick,
-            self.options.contact_interval,
+            self.options.core.contact_interval,
             &mut self.mech,
             s[YW],
             s[PSW],
@@ -321,19 +284,10 @@ impl TrackPlant {
             self.mech.creep_rate(&e0, f64::INFINITY),
             THETA_CREEP,
         ));
-        let h = dt / f64::from(n);
-        let mut x = s;
-        for _ in 0..n {
-            x = rk4(&x, h, |z| {
-                let (env, loads) = self.surroundings(z, &ts);
-                self.mech.eval(z, &env, &loads).rate
-            });
-        }
-        if self.mech.clamp_bogie {
-            for k in [ZB, YB, PSB, PHB] {
-                x[k] = s[k];
-            }
-        }
+        let x = self.mech.advance(&s, dt, n, |z| {
+            let (env, loads) = self.surroundings(z, &ts);
+            self.mech.eval(z, &env, &loads).rate
+        });
         self.state = x;
         self.time += dt;
         self.tick += 1;

@@ -2,7 +2,7 @@
 
 use rig_plant::contact::NormalModel;
 use rig_plant::plant::Commands;
-use rig_plant::rig::{RigOptions, RigPlant};
+use rig_plant::rig::{CoreOptions, RigOptions, RigPlant};
 use rig_plant::track::TrackCase;
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
 
@@ -30,9 +30,12 @@ fn steps_allocate_nothing() {
         let mut p = RigPlant::with_options(
             &rig,
             RigOptions {
-                contact_interval: 1,
-                normal_model: Some(model),
-                grid: grid(),
+                core: CoreOptions {
+                    contact_interval: 1,
+                    normal_model: Some(model),
+                    grid: grid(),
+                    ..CoreOptions::default()
+                },
                 ..RigOptions::default()
             },
         )
@@ -58,8 +61,8 @@ fn steps_allocate_nothing() {
     }
     let case = TrackCase::table_6_1(1).expect("case 1");
     let mut options = TrackOptions::for_rig(&rig);
-    options.grid = grid();
-    options.contact_interval = 1;
+    options.core.grid = grid();
+    options.core.contact_interval = 1;
     let mut t = TrackPlant::new(&rig, case.run().expect("run"), options).expect("track plant");
     t.step(1e-3);
     let info = allocation_counter::measure(|| {

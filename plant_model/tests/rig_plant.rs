@@ -4,7 +4,7 @@ mod common;
 use common::{rail_table, rig, roller_table};
 
 use rig_plant::plant::{Commands, Measurements};
-use rig_plant::rig::{RigOptions, RigPlant};
+use rig_plant::rig::{CoreOptions, RigOptions, RigPlant};
 use rig_plant::track::G;
 use rig_plant::track::{SpeedProfile, TrackLayout, TrackRun};
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
@@ -474,7 +474,10 @@ fn decrowning_lowers_the_wheelset_yaw_stiffness_by_n_l2_over_r0_plus_s0() {
             roller_table(),
             RigOptions {
                 decrowning,
-                contact_interval: 1,
+                core: CoreOptions {
+                    contact_interval: 1,
+                    ..CoreOptions::default()
+                },
                 ..RigOptions::default()
             },
         )

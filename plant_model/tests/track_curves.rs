@@ -42,7 +42,7 @@ struct Curving {
 fn curving(case: TrackCase) -> Curving {
     // The quasi-elastic two-point contact, the plant's default.
     let o = TrackOptions::for_rig(rig());
-    assert!(o.two_point);
+    assert!(o.core.two_point);
     let run = case.run().expect("run");
     let mut p = TrackPlant::with_table(rig(), rail_table(), run, o).expect("plant");
     let m = o.axle_load / G + rig().config.wheelset.mass_kg + rig().config.half_bogie.mass_kg;

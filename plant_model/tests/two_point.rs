@@ -152,10 +152,8 @@ fn with_large_gaps_the_plant_runs_as_with_one_point() {
     let run = case.run().expect("run");
     let mut outs = Vec::new();
     for two_point in [true, false] {
-        let o = TrackOptions {
-            two_point,
-            ..TrackOptions::for_rig(rig())
-        };
+        let mut o = TrackOptions::for_rig(rig());
+        o.core.two_point = two_point;
         let mut p = TrackPlant::with_table(rig(), rail_table(), run, o).expect("plant");
         let mut v = Vec::new();
         for _ in 0..3000 {

@@ -109,12 +109,14 @@ use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, S
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
     CellAt, ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
-    WheelScalars, cutting_candidates,
+    TableGrid, WheelScalars, cutting_candidates,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{
     AngleTrig, ContactKinematics, Creepage, WheelsetMotion, creepages_in_frame,
 };
+use crate::rig::RigPlantError;
+use rig_config::LoadedRig;
 use std::sync::Arc;
 
 /// Number of mechanical states.
@@ -987,6 +989,90 @@ pub fn load_split<const K: usize>(gaps: [f64; K], hertz: [f64; K], n: f64) -> [f
     out
 }
 
+/// Options of the contact core and its schedule, one set for the rig plant
+/// ([`crate::rig::RigOptions`]) and the track plant ([`crate::track_plant::TrackOptions`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreOptions {
+    /// Steps between evaluations of the contact core (1: every step).
+    pub contact_interval: u32,
+    /// Grid of the geometry table.
+    pub grid: TableGrid,
+    /// Normal model; `None`: the rig file's.
+    pub normal_model: Option<NormalModel>,
+    /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
+    /// on 25 x 30 elements, its error against 50 x 50 stated in `contact::normal`'s test
+    /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
+    /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
+    pub discretisation: Discretisation,
+    /// The contact core's sections by `ContactGeometry::sections_at` at every evaluation (the
+    /// earlier path: 70-100 us per wheel, closer to the exact geometry between the table's
+    /// nodes) instead of the precomputed sections table (default, 0.3 us; its interpolation
+    /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
+    /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
+    pub exact_sections: bool,
+    /// Warm start of the KP/EKP search for the approach (default on): each contact point's
+    /// search continues from its previous evaluation's approach and load
+    /// (`contact::normal::continue_penetration`: 3.0 force evaluations per solve against the
+    /// cold search's 5.1 on a plant run near the centre, BENCHMARKS.md) and falls back to the
+    /// cold search where that does not converge. Off: every evaluation searches from the
+    /// Hertzian guess for the smallest root. The two agree to the search's force tolerance
+    /// except where the force has two roots: the warm start then follows the one the contact
+    /// was on.
+    pub warm_start: bool,
+    /// Quasi-elastic multi-point contact (default on): each wheel's load split between its
+    /// candidate points by elastic compatibility (`rig::mechanics` module doc; `geometry`
+    /// module doc, "Candidate points"); off: all on the rigid contact point, which jumps near
+    /// the flange root (the wheelset then chatters in flange contact).
+    pub two_point: bool,
+}
+
+impl Default for CoreOptions {
+    fn default() -> Self {
+        CoreOptions {
+            contact_interval: 10,
+            grid: TableGrid::default(),
+            normal_model: None,
+            discretisation: Discretisation::RealTime,
+            exact_sections: false,
+            warm_start: true,
+            two_point: true,
+        }
+    }
+}
+
+impl CoreOptions {
+    /// The contact core of `rig` on `table` (built for the plant's surface) with these options,
+    /// and the plant's mechanics on the same table; a zero `contact_interval` is refused.
+    pub fn build(
+        &self,
+        rig: &LoadedRig,
+        p: BodyParams,
+        table: GeometryTable,
+    ) -> Result<(ContactCore, Mechanics), RigPlantError> {
+        if self.contact_interval == 0 {
+            return Err(RigPlantError::Parameter {
+                name: "contact_interval",
+                value: 0.0,
+                expected: ">= 1",
+            });
+        }
+        let material = crate::setup::material(rig);
+        let mu = rig.config.contact.friction_coefficient;
+        let model = self
+            .normal_model
+            .unwrap_or_else(|| crate::setup::normal_model(rig));
+        let geometry = crate::setup::contact_geometry(rig)?;
+        let mut core =
+            ContactCore::new_with(&geometry, &table, material, model, mu, self.two_point);
+        core.discretisation = self.discretisation;
+        core.exact_sections = self.exact_sections;
+        core.warm_start = self.warm_start;
+        let mut mech = Mechanics::new(p, table, mu, &material);
+        mech.two_point = self.two_point;
+        Ok((core, mech))
+    }
+}
+
 /// Buffers and settings of the contact core evaluation (allocated once).
 #[derive(Clone)]
 pub struct ContactCore {
@@ -1002,7 +1088,7 @@ pub struct ContactCore {
     /// instead of blending them from `sections_table`; needs `geometry`.
     pub exact_sections: bool,
     /// Start each point's search for the approach from its previous evaluation
-    /// (`RigOptions::warm_start`).
+    /// (`CoreOptions::warm_start`).
     pub warm_start: bool,
     /// The geometry the tables were built with (for `exact_sections`).
     pub geometry: Option<Arc<ContactGeometry>>,
@@ -1310,6 +1396,33 @@ const POINT_LOAD_CAP: f64 = 1.0e6;
 
 /// Least load (N) of a candidate point for its contact core to run.
 const POINT_CORE_MIN_LOAD: f64 = 1.0;
+
+impl Mechanics {
+    /// One plant step `dt` from `s` in `n` RK4 substeps of the rates `f`; the half-bogie is
+    /// held where it was when [`Mechanics::clamp_bogie`] is set. The rig and the track plant
+    /// step through this, each with its own rates and substep count, on a state whose first
+    /// [`NM`] entries are the mechanics' (the rig plant's goes on with its actuators).
+    pub fn advance<const N: usize>(
+        &self,
+        s: &[f64; N],
+        dt: f64,
+        n: u32,
+        mut f: impl FnMut(&[f64; N]) -> [f64; N],
+    ) -> [f64; N] {
+        const { assert!(N >= NM) };
+        let h = dt / f64::from(n.max(1));
+        let mut x = *s;
+        for _ in 0..n.max(1) {
+            x = rk4(&x, h, &mut f);
+        }
+        if self.clamp_bogie {
+            for k in [ZB, YB, PSB, PHB] {
+                x[k] = s[k];
+            }
+        }
+        x
+    }
+}
 
 /// One classical RK4 step `h` of `x' = f(x)` on a fixed-size state.
 #[inline]

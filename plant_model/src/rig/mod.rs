@@ -69,15 +69,15 @@
 pub mod mechanics;
 
 use crate::actuator::{ActuatorError, Electromechanical, Hydraulic, HydraulicState};
-use crate::contact::normal::Discretisation;
-use crate::contact::{Material, NormalModel, Surface};
-use crate::geometry::{GeometryError, GeometryTable, TableGrid};
+use crate::contact::Surface;
+use crate::geometry::{GeometryError, GeometryTable};
 use crate::plant::{Commands, ContactForces, Measurements};
 use crate::sensors::{SensorModels, Sensors};
 use crate::track::G;
+pub use mechanics::CoreOptions;
 use mechanics::{
     BodyParams, BogieLoads, ContactCore, Environment, Eval, Mechanics, NM, OMW, PHB, PHBD, PSB,
-    PSBD, PSW, XW, YB, YBD, YW, ZB, ZBD, rk4,
+    PSBD, PSW, XW, YB, YBD, YW, ZB, ZBD,
 };
 use rig_config::LoadedRig;
 use rig_config::rig::RollerCoupling;
@@ -118,41 +118,12 @@ pub enum RigPlantError {
 /// Plant options not in the rig file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigOptions {
-    /// Steps between evaluations of the contact core (1: every step).
-    pub contact_interval: u32,
+    /// The contact core's options and schedule (as the track plant's).
+    pub core: CoreOptions,
     /// Include the de-crowning moment (4.3) (from the tilt of the normals by beta).
     pub decrowning: bool,
     /// Wheel load at which the vertical actuators are at mid-stroke, N.
     pub nominal_wheel_load: f64,
-    /// Grid of the geometry table.
-    pub grid: TableGrid,
-    /// Normal model; `None`: the rig file's.
-    pub normal_model: Option<NormalModel>,
-    /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
-    /// on 25 x 30 elements, its error against 50 x 50 stated in `contact::normal`'s test
-    /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
-    /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
-    pub discretisation: Discretisation,
-    /// The contact core's sections by `ContactGeometry::sections_at` at every evaluation (the
-    /// earlier path: 70-100 us per wheel, closer to the exact geometry between the table's
-    /// nodes) instead of the precomputed sections table (default, 0.3 us; its interpolation
-    /// error is stated in `geometry`'s test `sections_table_interpolation_error_off_nodes`).
-    /// For studies near a stability limit, where the difference can decide (BENCHMARKS.md).
-    pub exact_sections: bool,
-    /// Warm start of the KP/EKP search for the approach (default on): each contact point's
-    /// search continues from its previous evaluation's approach and load
-    /// (`contact::normal::continue_penetration`: 3.0 force evaluations per solve against the
-    /// cold search's 5.1 on a plant run near the centre, BENCHMARKS.md) and falls back to the
-    /// cold search where that does not converge. Off:
-    /// every evaluation searches from the Hertzian guess for the smallest root. The two agree
-    /// to the search's force tolerance except where the force has two roots: the warm start
-    /// then follows the one the contact was on.
-    pub warm_start: bool,
-    /// Quasi-elastic multi-point contact (default on): each wheel's load split between its
-    /// candidate points by elastic compatibility (`rig::mechanics` module doc; `geometry`
-    /// module doc, "Candidate points"); off: all on the rigid contact point, which jumps near
-    /// the flange root (the wheelset then chatters in flange contact).
-    pub two_point: bool,
     /// Sensor models and the noise seed.
     pub sensors: SensorModels,
     pub seed: u64,
@@ -161,15 +132,9 @@ pub struct RigOptions {
 impl Default for RigOptions {
     fn default() -> Self {
         RigOptions {
-            contact_interval: 10,
+            core: CoreOptions::default(),
             decrowning: true,
             nominal_wheel_load: 110.0e3,
-            grid: TableGrid::default(),
-            normal_model: None,
-            discretisation: Discretisation::RealTime,
-            exact_sections: false,
-            warm_start: true,
-            two_point: true,
             sensors: SensorModels::exact(),
             seed: 0,
         }
@@ -320,7 +285,8 @@ impl RigPlant {
             "geometry.roller_radius_m",
             rig.config.geometry.roller_radius_m,
         )?;
-        let table = GeometryTable::build(&geometry, Surface::Roller { radius: s0 }, options.grid)?;
+        let table =
+            GeometryTable::build(&geometry, Surface::Roller { radius: s0 }, options.core.grid)?;
         Self::with_table(rig, table, options)
     }
 
@@ -339,31 +305,12 @@ impl RigPlant {
                 expected: "the rig file's geometry.roller_radius_m",
             });
         }
-        if options.contact_interval == 0 {
-            return Err(RigPlantError::Parameter {
-                name: "contact_interval",
-                value: 0.0,
-                expected: ">= 1",
-            });
-        }
         check_positive("nominal_wheel_load", options.nominal_wheel_load)?;
         let p = body_params(rig);
         check_body(&p)?;
         let j_roller = check_positive("rollers.spin_inertia_kg_m2", c.rollers.spin_inertia_kg_m2)?;
-        let material: Material = crate::setup::material(rig);
-        let mu = c.contact.friction_coefficient;
-        let model = options
-            .normal_model
-            .unwrap_or_else(|| crate::setup::normal_model(rig));
-        let geometry = crate::setup::contact_geometry(rig)?;
-        let mut core =
-            ContactCore::new_with(&geometry, &table, material, model, mu, options.two_point);
-        core.discretisation = options.discretisation;
-        core.exact_sections = options.exact_sections;
-        core.warm_start = options.warm_start;
-        let mut mech = Mechanics::new(p, table, mu, &material);
+        let (core, mut mech) = options.core.build(rig, p, table)?;
         mech.decrowning = options.decrowning;
-        mech.two_point = options.two_point;
         let a = &c.actuators;
         let vertical = [
             Hydraulic::from_config(&a.vertical_left, 0.5 * p.m_b)?,
@@ -674,7 +621,7 @@ impl RigPlant {
         };
         if self.core.refresh(
             self.tick,
-            self.options.contact_interval,
+            self.options.core.contact_interval,
             &mut self.mech,
             s[YW],
             s[PSW],
@@ -690,16 +637,7 @@ impl RigPlant {
             self.mech.creep_rate(&e0, self.j_roller),
             self.theta.1,
         ));
-        let h = dt / f64::from(n);
-        let mut x = s;
-        for _ in 0..n {
-            x = rk4(&x, h, |z| self.rates(z, &held));
-        }
-        if self.mech.clamp_bogie {
-            for k in [ZB, YB, PSB, PHB] {
-                x[k] = s[k];
-            }
-        }
+        let x = self.mech.advance(&s, dt, n, |z| self.rates(z, &held));
         self.state = x;
         self.time += dt;
         self.tick += 1;
@@ -755,6 +693,8 @@ impl RigPlant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::NormalModel;
+    use crate::geometry::TableGrid;
 
     /// RK4's amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24.
     fn rk4_gain(re: f64, im: f64) -> f64 {
@@ -778,15 +718,7 @@ mod tests {
     fn substeps_keep_every_mode_inside_rk4_stability() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
         for model in [NormalModel::Hertz, NormalModel::Ekp] {
-            let mut p = RigPlant::with_options(
-                &rig,
-                RigOptions {
-                    normal_model: Some(model),
-                    grid: coarse_grid(),
-                    ..RigOptions::default()
-                },
-            )
-            .expect("plant");
+            let mut p = RigPlant::with_options(&rig, coarse_options(model)).expect("plant");
             for v in [30.0, 10.0, 3.0, 1.2] {
                 p.preload(80.0e3, 90.0e3);
                 p.set_speed(v);
@@ -859,6 +791,18 @@ mod tests {
 
     /// The benchmarks' coarse table grid (+-8 mm in 33, +-40 mrad in 9): a step's cost does not
     /// depend on the grid, and the table builds fast.
+    /// The default options with normal model `model` on [`coarse_grid`].
+    fn coarse_options(model: NormalModel) -> RigOptions {
+        RigOptions {
+            core: CoreOptions {
+                normal_model: Some(model),
+                grid: coarse_grid(),
+                ..CoreOptions::default()
+            },
+            ..RigOptions::default()
+        }
+    }
+
     fn coarse_grid() -> TableGrid {
         TableGrid {
             y_min: -0.008,
@@ -931,17 +875,8 @@ mod tests {
     #[test]
     fn substeps_agree_with_the_finer_criteria() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = coarse_grid();
         for model in [NormalModel::Hertz, NormalModel::Ekp] {
-            let base = RigPlant::with_options(
-                &rig,
-                RigOptions {
-                    normal_model: Some(model),
-                    grid,
-                    ..RigOptions::default()
-                },
-            )
-            .expect("plant");
+            let base = RigPlant::with_options(&rig, coarse_options(model)).expect("plant");
             for v in [30.0, 10.0] {
                 let (mut a, cmd) = offset_start(&base, v);
                 let mut b = a.clone();
@@ -992,16 +927,7 @@ mod tests {
     #[test]
     fn warm_start_agrees_with_the_cold_search_and_keeps_its_root() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = coarse_grid();
-        let base = RigPlant::with_options(
-            &rig,
-            RigOptions {
-                normal_model: Some(NormalModel::Ekp),
-                grid,
-                ..RigOptions::default()
-            },
-        )
-        .expect("plant");
+        let base = RigPlant::with_options(&rig, coarse_options(NormalModel::Ekp)).expect("plant");
         assert!(base.core.warm_start, "on by default");
         let mu_n = base.core.mu * 85.0e3;
         let mut worst = [0.0f64; 3];
@@ -1061,13 +987,8 @@ mod tests {
     #[test]
     fn exact_sections_match_the_table_at_its_nodes() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
-        let grid = coarse_grid();
         for model in [NormalModel::Hertz, NormalModel::Ekp] {
-            let options = RigOptions {
-                normal_model: Some(model),
-                grid,
-                ..RigOptions::default()
-            };
+            let options = coarse_options(model);
             let table = RigPlant::with_options(&rig, options).expect("plant");
             let mut exact = table.clone();
             exact.core.exact_sections = true;
