@@ -5,9 +5,11 @@
 //! undeformed separation).
 
 use rig_plant::contact::case::SHARED_PLANE_ANGLE;
+use rig_plant::contact::ekp::{self, CrestPressure};
 use rig_plant::contact::halfspace::{
     ExactOptions, ExactSolution, Grid, rectangle_integral, solve_on_grid, solve_sections,
 };
+use rig_plant::contact::normal::Resolution;
 use rig_plant::contact::{
     LocalSections, MAX_PATCHES, Material, NormalModel, Patch, SECTION_SAMPLES, Surface,
     solve_normal,
@@ -330,10 +332,41 @@ fn case_sections(dy: f64, yaw: f64, surface: Surface) -> (LocalSections, Window)
     )
 }
 
+/// A compared model: one of the normal models, or the EKP with (3.22) as printed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Column {
+    Model(NormalModel),
+    EkpThesisCrest,
+}
+
+const COLUMNS: [Column; 4] = [
+    Column::Model(NormalModel::Hertz),
+    Column::Model(NormalModel::Kp),
+    Column::Model(NormalModel::Ekp),
+    Column::EkpThesisCrest,
+];
+const NAMES: [&str; 4] = ["Hertz", "KP", "EKP", "EKP (3.22)"];
+const HERTZ: usize = 0;
+const KP: usize = 1;
+const EKP: usize = 2;
+const EKP_THESIS: usize = 3;
+
 /// (area m^2, p_max Pa, patches) of a model on the sections.
-fn model(m: NormalModel, s: &LocalSections, force: f64) -> (f64, f64, usize) {
+fn model(c: Column, s: &LocalSections, force: f64) -> (f64, f64, usize) {
     let mut out: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
-    let k = solve_normal(m, s, force, &STEEL, &mut out).expect("model solves");
+    let k = match c {
+        Column::Model(m) => solve_normal(m, s, force, &STEEL, &mut out),
+        Column::EkpThesisCrest => ekp::solve_with(
+            s,
+            force,
+            &STEEL,
+            Resolution::FULL,
+            None,
+            CrestPressure::Thesis,
+            &mut out,
+        ),
+    }
+    .expect("model solves");
     let area = out[..k].iter().map(|p| p.area).sum();
     let pm = out[..k].iter().map(|p| p.p_max).fold(0.0, f64::max);
     (area, pm, k)
@@ -353,10 +386,8 @@ struct Row {
     dy_mm: f64,
     window: Window,
     exact: (f64, f64, usize),
-    models: [(f64, f64, usize); 3],
+    models: [(f64, f64, usize); 4],
 }
-
-const MODELS: [NormalModel; 3] = [NormalModel::Hertz, NormalModel::Kp, NormalModel::Ekp];
 
 fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row> {
     cases
@@ -383,20 +414,25 @@ fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row
                 dy_mm,
                 window,
                 exact: (e.area, e.p_max, e.n_patches()),
-                models: MODELS.map(|m| model(m, &s, force)),
+                models: COLUMNS.map(|c| model(c, &s, force)),
             }
         })
         .collect()
 }
 
-/// R^2 of area and p_max per model (Hertz, KP, EKP), printing the table and worst cases.
-fn report(rows: &[Row]) -> [[f64; 2]; 3] {
+/// R^2 of area and p_max per column ([`COLUMNS`]).
+type R2 = [[f64; 2]; 4];
+
+/// R^2 of area and p_max per column on all rows and on the rows of one contact angle (no
+/// Split window), printing the table and the worst cases.
+fn report(rows: &[Row]) -> (R2, R2) {
     let ex_a: Vec<f64> = rows.iter().map(|r| r.exact.0).collect();
     let ex_p: Vec<f64> = rows.iter().map(|r| r.exact.1).collect();
-    eprintln!(
-        "{:<52} {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3} | {:>9} {:>8} {:>3}",
-        "case", "exact mm2", "MPa", "n", "Hertz", "MPa", "n", "KP", "MPa", "n", "EKP", "MPa", "n"
-    );
+    let mut head = format!("{:<52} {:>9} {:>8} {:>3}", "case", "exact mm2", "MPa", "n");
+    for name in NAMES {
+        head += &format!(" | {name:>10} {:>8} {:>3}", "MPa", "n");
+    }
+    eprintln!("{head}");
     for r in rows {
         let mut line = format!(
             "{:<52} {:>9.1} {:>8.0} {:>3}",
@@ -406,12 +442,12 @@ fn report(rows: &[Row]) -> [[f64; 2]; 3] {
             r.exact.2
         );
         for m in &r.models {
-            line += &format!(" | {:>9.1} {:>8.0} {:>3}", m.0 * 1e6, m.1 * 1e-6, m.2);
+            line += &format!(" | {:>10.1} {:>8.0} {:>3}", m.0 * 1e6, m.1 * 1e-6, m.2);
         }
         eprintln!("{line}");
     }
-    let mut out = [[0.0; 2]; 3];
-    for (k, name) in ["Hertz", "KP", "EKP"].iter().enumerate() {
+    let mut out = [[0.0; 2]; 4];
+    for (k, name) in NAMES.iter().enumerate() {
         let a: Vec<f64> = rows.iter().map(|r| r.models[k].0).collect();
         let p: Vec<f64> = rows.iter().map(|r| r.models[k].1).collect();
         out[k] = [r_squared(&ex_a, &a), r_squared(&ex_p, &p)];
@@ -427,7 +463,7 @@ fn report(rows: &[Row]) -> [[f64; 2]; 3] {
         let wa = worst(&|r: &Row| (r.models[k].0, r.exact.0));
         let wp = worst(&|r: &Row| (r.models[k].1, r.exact.1));
         eprintln!(
-            "{name:>5}: R2 area {:.3}, p_max {:.3}; worst area {:+.1} % ({}), worst p_max {:+.1} % ({})",
+            "{name:>10}: R2 area {:.3}, p_max {:.3}; worst area {:+.1} % ({}), worst p_max {:+.1} % ({})",
             out[k][0],
             out[k][1],
             100.0 * wa.0,
@@ -436,6 +472,7 @@ fn report(rows: &[Row]) -> [[f64; 2]; 3] {
             wp.1
         );
     }
+    let mut single_angle = [[0.0; 2]; 4];
     for (what, keep) in [
         (
             "Table 3.2's own dy (-1, 0, 1, 5 mm)",
@@ -450,18 +487,18 @@ fn report(rows: &[Row]) -> [[f64; 2]; 3] {
         let ea: Vec<f64> = sub.iter().map(|r| r.exact.0).collect();
         let ep: Vec<f64> = sub.iter().map(|r| r.exact.1).collect();
         let mut line = format!("  {what}, {} cases:", sub.len());
-        for (k, name) in ["Hertz", "KP", "EKP"].iter().enumerate() {
+        for (k, name) in NAMES.iter().enumerate() {
             let a: Vec<f64> = sub.iter().map(|r| r.models[k].0).collect();
             let p: Vec<f64> = sub.iter().map(|r| r.models[k].1).collect();
-            line += &format!(
-                " {name} {:.3}/{:.3}",
-                r_squared(&ea, &a),
-                r_squared(&ep, &p)
-            );
+            let r2 = [r_squared(&ea, &a), r_squared(&ep, &p)];
+            line += &format!(" {name} {:.3}/{:.3}", r2[0], r2[1]);
+            if what.starts_with("one contact angle") {
+                single_angle[k] = r2;
+            }
         }
         eprintln!("{line}");
     }
-    out
+    (out, single_angle)
 }
 
 fn table_3_2_set(surface: Surface) -> Vec<(f64, f64, f64, Surface)> {
@@ -531,12 +568,19 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// within 2 %): KP and EKP, which follow the varying curvature of S1002/UIC60 through the
 /// interpenetration, give the area far better than Hertz at O (area R^2 above 0.9, Hertz below
 /// 0.5); the EKP's pressure correction (3.12)-(3.13) gives p_max better than the KP's
-/// one-parameter pressure (3.11). Measured (rail): at 64 x 64 area KP 0.921, EKP 0.920,
-/// Hertz 0.462; p_max EKP 0.549 against KP 0.377; at 128 x 128 area 0.919 / 0.926 / 0.475,
-/// p_max 0.539 against 0.371 (on the 1.0 m roller, not run here: p_max 0.487 against 0.170).
-/// Bounds: area R^2 > 0.9 for both and 0.4 above Hertz, EKP's p_max R^2 0.12 above the KP's,
-/// each about 0.02-0.05 inside what both grids give. EKP against KP on area is not asserted:
-/// their R^2 differ by less than the grid changes them.
+/// one-parameter pressure (3.11), and with the Hertzian crest pressure
+/// ([`CrestPressure::Hertz`], the default) better than with (3.22) as printed, above all where
+/// the patch has one contact angle (no Split window: the joined two-crest patches at dy 0-1 mm
+/// are what (3.22) over-amplifies).
+///
+/// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.919 / 0.283,
+/// EKP 0.913 / 0.708, EKP (3.22) 0.920 / 0.564, and on the 57 cases of one contact angle
+/// EKP 0.910 / 0.938 against EKP (3.22) 0.917 / 0.547; at 128 x 128 see
+/// `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9 for KP and EKP and 0.4
+/// above Hertz; EKP's p_max R^2 0.12 above the KP's; the Hertzian crest's p_max R^2 0.1 above
+/// (3.22)'s on all cases and, on the cases of one contact angle, above 0.9 and 0.3 above
+/// (3.22)'s; each 0.03-0.09 inside what both grids give. EKP against KP on area is not
+/// asserted: their R^2 differ by less than the grid changes them.
 #[test]
 fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_than_kp() {
     let opts = ExactOptions {
@@ -545,42 +589,62 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
         ..ExactOptions::default()
     };
     let rows = run_cases(&table_3_2_set(Surface::Rail), &opts);
-    let [hz, kp, ekp] = report(&rows);
+    let (all, one_angle) = report(&rows);
+    let [hz, kp, ekp, thesis] = [all[HERTZ], all[KP], all[EKP], all[EKP_THESIS]];
     assert!(kp[0] > 0.9 && ekp[0] > 0.9, "area: KP {kp:?} EKP {ekp:?}");
     assert!(kp[0] > hz[0] + 0.4, "area: KP {kp:?} Hertz {hz:?}");
     assert!(ekp[0] > hz[0] + 0.4, "area: EKP {ekp:?} Hertz {hz:?}");
     assert!(ekp[1] > kp[1] + 0.12, "p_max: EKP {ekp:?} KP {kp:?}");
+    assert!(
+        ekp[1] > thesis[1] + 0.1,
+        "p_max: EKP {ekp:?} EKP (3.22) {thesis:?}"
+    );
+    let (e1, t1) = (one_angle[EKP], one_angle[EKP_THESIS]);
+    assert!(
+        e1[1] > 0.9 && e1[1] > t1[1] + 0.3,
+        "p_max, one contact angle: EKP {e1:?} EKP (3.22) {t1:?}"
+    );
 }
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
-/// the Table 3.2-type set. Not met: at 128 x 128 the EKP reaches area 0.926 / p_max 0.539 on
-/// the rail and 0.923 / 0.487 on the 1.0 m roller (KP 0.919 / 0.371 and 0.906 / 0.170; the
-/// thesis reports 0.96 / 0.91 against CONTACT). Before a yawed strip's dip below its lateral
-/// section was counted in the width (`Yawed::strip_floor`) the EKP gave 0.921 / 0.567 and
-/// 0.922 / 0.266; before the compressed curvature of (3.14)/(3.17) was taken on the compressed
-/// graph and q of (3.22)-(3.24) was kept between m and the reference, 0.916 / 0.365 and
-/// 0.915 / 0.042.
+/// the Table 3.2-type set. Not met. At 128 x 128 (R^2 area / p_max):
 ///
-/// Where the residuals are (shares of the total sum of squares, rail): area 0.074 in all, of
-/// which the conformal single patches at dy 1-2 mm carry 0.055 (EKP -12 to -26 %: the exact
-/// contact runs out over the flat shoulder of the separation to f of about 0.7 delta, the
-/// KP family's width stops at f = epsilon delta), the convex ones -3 to -7 % each (epsilon
-/// 0.5 against 0.55). p_max 0.46 in all: one case, 80 kN dy 5 mm 25 mrad (+68 %, the narrow
-/// flange-root patch of 1.3 mm: the exact one is 8.8 mm long, the strips of (3.10) 5.8 mm, and
-/// the KP's is as high), carries 0.16, the other dy 5 mm cases 0.07; the joined two-crest
-/// patches at dy 0-1 mm 0.21 (+50 to +65 %): at 80 kN dy 0 the exact second crest is 889 MPa
-/// on strips 9.1-9.4 mm long, 1.9 times the pressure and 1.1 times the length of the
-/// uncorrected EKP strips there (1.5 and 1.1 times the exact strips next to it), while
-/// (3.12)-(3.13) with
-/// k_p of (3.23) scale both length and pressure of those strips by (k1 - 1 + k_p) / k1 = 1.75
-/// (so the pressure by 3.1, the right side of (3.22)), giving 1403 MPa on strips 14.5 mm long.
+/// | | rail, all 63 | rail, one contact angle (57) | 1.0 m roller, all 63 | roller, one angle (54) |
+/// |---|---|---|---|---|
+/// | EKP (default, Hertzian crest pressure) | 0.918 / 0.702 | 0.915 / 0.937 | 0.915 / 0.781 | 0.910 / 0.942 |
+/// | EKP with (3.22) as printed | 0.926 / 0.554 | 0.923 / 0.548 | 0.922 / 0.630 | 0.917 / 0.436 |
+/// | KP | 0.916 / 0.278 | 0.922 / 0.567 | 0.905 / 0.113 | 0.909 / 0.614 |
+///
+/// (the thesis reports 0.96 / 0.91 against CONTACT). Before a yawed strip's dip below its
+/// lateral section was counted in the width (`Yawed::strip_floor`) the EKP with (3.22) gave
+/// 0.921 / 0.567 and 0.922 / 0.266; before the compressed curvature of (3.14)/(3.17) was taken
+/// on the compressed graph and q of (3.22)-(3.24) was kept between m and the reference,
+/// 0.916 / 0.365 and 0.915 / 0.042.
+///
+/// Where the residuals are. Area (0.082 of the total sum of squares on the rail): the conformal
+/// single patches at dy 1-2 mm (EKP -12 to -26 %: the exact contact runs out over the flat
+/// shoulder of the separation to f of about 0.7 delta, the KP family's width stops at
+/// f = epsilon delta), the convex ones -3 to -7 % each (epsilon 0.5 against 0.55). p_max: with
+/// the Hertzian crest the cases of one contact angle are at 0.94; what is left is the Split
+/// windows at dy 5 mm (tread and flange root), above all 80 kN dy 5 mm 25 mrad (+68 %): the
+/// narrow flange-root patch of 1.3 mm, whose exact length is 8.8 mm and whose strips of (3.10)
+/// are 5.8 mm long (the KP's are as short; Hertz on its local curvatures gives 11.1 mm). That
+/// patch is an ellipse elongated along x, and at one approach Hertz's contact reaches
+/// `eps_major delta` along its major axis and `eps_minor delta` along its minor one, with
+/// `eps_major + eps_minor = 1` and eps_major 0.56 / 0.61 / 0.66 / 0.70 / 0.73 at curvature
+/// ratios 2 / 4 / 8 / 16 / 32: a single epsilon of 0.5 gives it too short (and the conformal
+/// patches, elongated along y, too narrow). With (3.22) as printed the joined two-crest
+/// patches at dy 0-1 mm were the larger share (+50 to +65 %): at 80 kN dy 0 the exact second
+/// crest is 889 MPa, 1.9 times the uncorrected EKP strips there, where (3.22) gives 3.1
+/// (`|C_n(y_m)|` is 1.8 at a shallow dip 0.8 mm from that narrow crest); the Hertzian
+/// `C_n(y_p)^(1/4)` gives 1.73 (`C_n(y_p)` is 9.1).
 #[test]
 #[ignore = "issue 3 point 8 target not met (see doc comment); minutes"]
 fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     let opts = ExactOptions::default();
     for surface in [Surface::Rail, ROLLER] {
         let rows = run_cases(&table_3_2_set(surface), &opts);
-        let [_, _, ekp] = report(&rows);
+        let ekp = report(&rows).0[EKP];
         assert!(ekp[0] >= 0.98, "{surface:?}: EKP area R2 {}", ekp[0]);
         assert!(ekp[1] >= 0.93, "{surface:?}: EKP p_max R2 {}", ekp[1]);
     }
@@ -594,7 +658,7 @@ fn table_3_2_set_against_exact() {
     let opts = ExactOptions::default();
     for surface in [Surface::Rail, ROLLER] {
         let rows = run_cases(&table_3_2_set(surface), &opts);
-        let r2 = report(&rows);
-        eprintln!("{surface:?}: {r2:?}");
+        let (all, one_angle) = report(&rows);
+        eprintln!("{surface:?}: all {all:?}, one contact angle {one_angle:?}");
     }
 }

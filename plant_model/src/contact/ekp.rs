@@ -2,6 +2,10 @@
 //! the yaw angle's effect on the rolling and lateral sections (3.4)-(3.10), the width correction
 //! for joined or multiple patches (3.14)-(3.17) and the boundary and pressure corrections
 //! (3.12)-(3.13) with the coefficients k1, k2 (3.18)-(3.24). 50 x 50 elements per patch.
+//! One departure, by default: the right side of (3.22), the pressure factor on the second
+//! crest of a joined or multiple patch, is the Hertzian scaling `C_n(y_p)^(1/4)` instead of the
+//! thesis' empirical fit, which over-amplifies that crest on S1002/UIC60 ([`CrestPressure`];
+//! (3.22) as printed stays selectable through [`solve_with`]).
 //!
 //! Frame: O x y z is O x0 y0 z0 turned about z0 by psi; a point (x, y) of the contact plane lies
 //! on the rail/roller at `x0 = x cos psi - y sin psi`, `y0 = x sin psi + y cos psi`. All section
@@ -23,6 +27,34 @@ use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 pub const EPSILON: f64 = 0.5;
 /// Compression coefficient alpha of (3.14) and (3.17).
 pub const ALPHA: f64 = 0.01;
+
+/// The right side of (3.22): the pressure factor `((k1 - 1 + k_p) / k1)^2` of (3.13) on the
+/// patch region beyond strip m (the other crest p of a joined or multiple patch), from which
+/// k_p follows by (3.23).
+///
+/// The KP family sets a strip's peak pressure by its length alone, `sqrt(g / A)` at the
+/// interpenetration g of the strip (A the rolling curvature): it misses that at one approach a
+/// crest whose lateral curvature B is larger carries a higher pressure. For a Hertzian crest
+/// `p0 = E* sqrt(delta) (A B)^(1/4) phi(B/A)` (Johnson 4.2), so at equal g and A the peak
+/// pressure of crest p over that of the reference crest is `(B_p / B_0)^(1/4)` to first order,
+/// and `B_p / B_0` is what (3.18) normalises: `C_n(y_p)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CrestPressure {
+    /// `C_n(y_p)^(1/4)`, the Hertzian scaling above (the default). Against the exact
+    /// half-space solution on the Table 3.2-type set (128 x 128) it gives p_max R^2 0.70 on
+    /// the rail and 0.78 on the 1.0 m roller where (3.22) gives 0.55 and 0.63, and 0.94 on both
+    /// where the patch has one contact angle (0.55 and 0.44); the area R^2 is 0.007 lower
+    /// (0.918 against 0.926 on the rail), the second crest's strips being longer
+    /// (`tests/halfspace.rs`).
+    #[default]
+    Hertz,
+    /// (3.22) as printed, `|C_n(y_m)|^1.4 (R(y_p) / R(y_q))^0.8 (g(0) w_q / (g(y_p) w_p))^0.08`,
+    /// an empirical fit on the thesis' own cases. On S1002/UIC60 1:40 at dy 0-1 mm it amplifies
+    /// the second crest's pressure 3.1 times where the exact solution has 1.9 (the narrow crest
+    /// near the flange root lies 0.8 mm beyond a shallow dip of large curvature, so
+    /// `|C_n(y_m)|` is 1.8).
+    Thesis,
+}
 
 /// The yawed strips' dips are computed where approaches up to this multiple of the Hertzian
 /// guess reach them ([`Yawed::up_to`]); a deeper approach completes them.
@@ -590,6 +622,7 @@ fn ekp_strips(
     mode: GMode,
     delta: f64,
     res: Resolution,
+    crest: CrestPressure,
     set: &mut StripSet,
 ) {
     let f = &y.sec.f;
@@ -615,7 +648,7 @@ fn ekp_strips(
     set.y_ref = iv.y_ref;
     set.delta_local = delta - iv.f_ref;
     let mut factor = [1.0; STRIPS];
-    corrections(y, iv, mode, n, &set.y, &g, g_ref, &mut factor);
+    corrections(y, iv, mode, n, &set.y, &g, g_ref, crest, &mut factor);
     let amp = if h_ref > 0.0 { 1.0 / h_ref } else { 0.0 };
     let i_ref = (((iv.y_ref - iv.ya) / set.dy).floor().max(0.0) as usize).min(n - 1);
     set.p_ref = factor[i_ref] * factor[i_ref];
@@ -639,6 +672,7 @@ fn corrections(
     ys: &[f64; STRIPS],
     g: &[f64; STRIPS],
     g_ref: f64,
+    crest: CrestPressure,
     factor: &mut [f64; STRIPS],
 ) {
     let f = &y.sec.f;
@@ -715,8 +749,14 @@ fn corrections(
     } else {
         ((ys[n - 1] + half) - ys[m], ys[m] - (ys[0] - half))
     };
+    // (3.22): the pressure factor on the region of p
+    let inner = match crest {
+        CrestPressure::Hertz => cn[p].powf(0.25),
+        CrestPressure::Thesis => {
+            cn[m].abs().powf(1.4) * (r(p) / r(q)).powf(0.8) * (w_q / (gn(p) * w_p)).powf(0.08)
+        }
+    };
     // (3.23)
-    let inner = cn[m].abs().powf(1.4) * (r(p) / r(q)).powf(0.8) * (w_q / (gn(p) * w_p)).powf(0.08);
     let k_p = k1 * inner.sqrt() + 1.0 - k1;
     // (3.24), indices counted from the far side
     let idx = |i: usize| if ref_right { i } else { n - 1 - i };
@@ -748,6 +788,7 @@ fn force_at(
     material: &Material,
     delta: f64,
     res: Resolution,
+    crest: CrestPressure,
     ivs: &mut [Interval; MAX_PATCHES],
     sets: &mut [StripSet; MAX_PATCHES],
     p0: &mut [f64; MAX_PATCHES],
@@ -766,6 +807,7 @@ fn force_at(
                     GMode::Shift { delta0 },
                     delta,
                     res,
+                    crest,
                     &mut sets[c],
                 );
             }
@@ -773,7 +815,7 @@ fn force_at(
         WidthCase::Corrected(iv, mode) => {
             *count = 1;
             ivs[0] = iv;
-            ekp_strips(yawed, &iv, mode, delta, res, &mut sets[0]);
+            ekp_strips(yawed, &iv, mode, delta, res, crest, &mut sets[0]);
         }
     }
     Ok(sets_force(&sets[..*count], material, p0))
@@ -806,6 +848,27 @@ pub fn solve_with_resolution(
     warm: Option<WarmStart>,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
+    solve_with(
+        sections,
+        normal_force,
+        material,
+        res,
+        warm,
+        CrestPressure::default(),
+        out,
+    )
+}
+
+/// As [`solve_with_resolution`], with the right side of (3.22) given.
+pub fn solve_with(
+    sections: &LocalSections,
+    normal_force: f64,
+    material: &Material,
+    res: Resolution,
+    warm: Option<WarmStart>,
+    crest: CrestPressure,
+    out: &mut [Patch; MAX_PATCHES],
+) -> Result<usize, ContactError> {
     if check_inputs(sections, normal_force, material)? {
         return Ok(0);
     }
@@ -823,7 +886,7 @@ pub fn solve_with_resolution(
     let cold_guess = || if warm_guess.is_some() { hertz() } else { guess };
     let delta = search_penetration(normal_force, cold_guess, warm, res.force_tol, |delta| {
         force_at(
-            &mut yawed, material, delta, res, &mut ivs, &mut sets, &mut p0, &mut count,
+            &mut yawed, material, delta, res, crest, &mut ivs, &mut sets, &mut p0, &mut count,
         )
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
@@ -998,6 +1061,7 @@ mod tests {
                                 &m,
                                 delta,
                                 Resolution::FULL,
+                                CrestPressure::default(),
                                 &mut ivs,
                                 &mut sets,
                                 &mut p0,
@@ -1167,6 +1231,7 @@ mod tests {
                 &Material::STEEL,
                 d,
                 Resolution::REALTIME,
+                CrestPressure::default(),
                 &mut ivs,
                 &mut sets,
                 &mut p0,
