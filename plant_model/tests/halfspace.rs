@@ -573,8 +573,8 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// the patch has one contact angle (no Split window: the joined two-crest patches at dy 0-1 mm
 /// are what (3.22) over-amplifies).
 ///
-/// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.919 / 0.283,
-/// EKP 0.913 / 0.708, EKP (3.22) 0.920 / 0.564, and on the 57 cases of one contact angle
+/// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.915 / 0.316,
+/// EKP 0.914 / 0.818, EKP (3.22) 0.921 / 0.674, and on the 57 cases of one contact angle
 /// EKP 0.910 / 0.938 against EKP (3.22) 0.917 / 0.547; at 128 x 128 see
 /// `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9 for KP and EKP and 0.4
 /// above Hertz; EKP's p_max R^2 0.12 above the KP's; the Hertzian crest's p_max R^2 0.1 above
@@ -611,11 +611,13 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
 ///
 /// | | rail, all 63 | rail, one contact angle (57) | 1.0 m roller, all 63 | roller, one angle (54) |
 /// |---|---|---|---|---|
-/// | EKP (default, Hertzian crest pressure) | 0.918 / 0.702 | 0.915 / 0.937 | 0.915 / 0.781 | 0.910 / 0.942 |
-/// | EKP with (3.22) as printed | 0.926 / 0.554 | 0.923 / 0.548 | 0.922 / 0.630 | 0.917 / 0.436 |
-/// | KP | 0.916 / 0.278 | 0.922 / 0.567 | 0.905 / 0.113 | 0.909 / 0.614 |
+/// | EKP (default, Hertzian crest pressure) | 0.919 / 0.823 | 0.915 / 0.937 | 0.918 / 0.831 | 0.910 / 0.942 |
+/// | EKP with (3.22) as printed | 0.926 / 0.675 | 0.923 / 0.548 | 0.924 / 0.680 | 0.917 / 0.436 |
+/// | KP | 0.912 / 0.319 | 0.922 / 0.567 | 0.896 / 0.180 | 0.909 / 0.614 |
 ///
-/// (the thesis reports 0.96 / 0.91 against CONTACT). Before a yawed strip's dip below its
+/// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
+/// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702
+/// and 0.915 / 0.781; before a yawed strip's dip below its
 /// lateral section was counted in the width (`Yawed::strip_floor`) the EKP with (3.22) gave
 /// 0.921 / 0.567 and 0.922 / 0.266; before the compressed curvature of (3.14)/(3.17) was taken
 /// on the compressed graph and q of (3.22)-(3.24) was kept between m and the reference,
@@ -626,7 +628,8 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
 /// shoulder of the separation to f of about 0.7 delta, the KP family's width stops at
 /// f = epsilon delta), the convex ones -3 to -7 % each (epsilon 0.5 against 0.55). p_max: with
 /// the Hertzian crest the cases of one contact angle are at 0.94; what is left is the Split
-/// windows at dy 5 mm (tread and flange root), above all 80 kN dy 5 mm 25 mrad (+68 %): the
+/// windows at dy 5 mm (tread and flange root): 80 kN dy 5 mm 0 mrad -31 % (the tread patch
+/// carrying too much of the load), and before the patches' interaction, 25 mrad +68 %: the
 /// narrow flange-root patch of 1.3 mm, whose exact length is 8.8 mm and whose strips of (3.10)
 /// are 5.8 mm long (the KP's are as short; Hertz on its local curvatures gives 11.1 mm). That
 /// patch is an ellipse elongated along x, and at one approach Hertz's contact reaches

@@ -41,10 +41,10 @@ pub const ALPHA: f64 = 0.01;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum CrestPressure {
     /// `C_n(y_p)^(1/4)`, the Hertzian scaling above (the default). Against the exact
-    /// half-space solution on the Table 3.2-type set (128 x 128) it gives p_max R^2 0.70 on
-    /// the rail and 0.78 on the 1.0 m roller where (3.22) gives 0.55 and 0.63, and 0.94 on both
+    /// half-space solution on the Table 3.2-type set (128 x 128) it gives p_max R^2 0.82 on
+    /// the rail and 0.83 on the 1.0 m roller where (3.22) gives 0.68 and 0.68, and 0.94 on both
     /// where the patch has one contact angle (0.55 and 0.44); the area R^2 is 0.007 lower
-    /// (0.918 against 0.926 on the rail), the second crest's strips being longer
+    /// (0.919 against 0.926 on the rail), the second crest's strips being longer
     /// (`tests/halfspace.rs`).
     #[default]
     Hertz,

@@ -8,8 +8,9 @@
 //! method itself is non-iterative for a given delta); the pressure is finally scaled so it
 //! integrates exactly to N. Separate interpenetration intervals are separate patches sharing the
 //! same approach of the bodies: each has its own initial point (deepest point of its interval),
-//! local approach `delta - f(y_ref)` and p0, and the forces follow, summing to N. The
-//! interaction between separate patches through the half-space is neglected, as in the KP method.
+//! local approach `delta - f(y_ref)` and p0, and the forces follow, summing to N. Where the KP
+//! method neglects the patches' interaction through the half-space, here each patch's
+//! displacement at its reference point counts the others' pressure too ([`sets_force`]).
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
@@ -183,22 +184,67 @@ fn kp_strips(
     set.p_ref = 1.0;
 }
 
+/// Passes of the projected Gauss-Seidel iteration of [`sets_force`] at most, and the change
+/// of every p0 (relative to it) below which it stops.
+const COUPLING_PASSES: usize = 50;
+const COUPLING_TOL: f64 = 1e-12;
+
 /// Normal force carried by the strip sets for their local approaches; fills `p0`.
+///
+/// Each patch's p0 makes the half-space displacement at its reference point equal its local
+/// approach (section 3.4.2), the displacement there being its own pressure's and, for
+/// separate patches, the other patches' (Boussinesq's 1/r, [`StripSet::influence_at`]): with
+/// `kappa = 2 (1 - nu^2) / (pi E)`, `kappa (p0_c I_delta,c + sum_d p0_d I_cd) = delta_local,c`.
+/// The KP method neglects the sum; here it is solved for, by projected Gauss-Seidel (p0 >= 0:
+/// a patch the others press below its approach carries nothing). The patches' shapes stay
+/// those of the virtual penetration: letting each patch shrink by what the others press it
+/// down drives a weak patch towards the edge of its lobe, where the KP interval is born with
+/// no width and a finite local approach, so its pressure diverges.
 pub(crate) fn sets_force(
     sets: &[StripSet],
     material: &Material,
     p0: &mut [f64; MAX_PATCHES],
 ) -> f64 {
-    let mut total = 0.0;
+    let n = sets.len();
+    let mut i_n = [0.0; MAX_PATCHES];
+    let mut i_d = [0.0; MAX_PATCHES];
     for (c, set) in sets.iter().enumerate() {
-        let (i_n, i_d) = set.integrals();
-        p0[c] = kp_p0(material, set.delta_local, i_d);
-        total += p0[c] * i_n;
+        (i_n[c], i_d[c]) = set.integrals();
+        p0[c] = kp_p0(material, set.delta_local, i_d[c]);
     }
-    total
+    if n > 1 {
+        // I_cd: the 1/r integral of patch d's unit pressure about patch c's reference point
+        let mut i_cd = [[0.0; MAX_PATCHES]; MAX_PATCHES];
+        for c in 0..n {
+            for d in 0..n {
+                if d != c && p0[d] > 0.0 {
+                    i_cd[c][d] = sets[d].influence_at(sets[c].x_ref, sets[c].y_ref);
+                }
+            }
+        }
+        for _ in 0..COUPLING_PASSES {
+            let mut change = 0.0_f64;
+            for c in 0..n {
+                if i_d[c] <= 0.0 {
+                    continue;
+                }
+                let others: f64 = (0..n).map(|d| p0[d] * i_cd[c][d]).sum();
+                // kp_p0 of the local approach less the others' displacement
+                let next = kp_p0(material, 1.0, 1.0) * sets[c].delta_local;
+                let next = ((next - others) / i_d[c]).max(0.0);
+                change = change.max((next - p0[c]).abs() / next.max(p0[c]).max(f64::MIN_POSITIVE));
+                p0[c] = next;
+            }
+            if change <= COUPLING_TOL {
+                break;
+            }
+        }
+    }
+    (0..n).map(|c| p0[c] * i_n[c]).sum()
 }
 
-/// Writes the strip sets as patches and scales them so the pressure integrates to `n`.
+/// Writes the strip sets that carry load as patches and scales them so the pressure integrates
+/// to `n`.
 pub(crate) fn write_patches(
     sets: &[StripSet],
     p0: &[f64; MAX_PATCHES],
@@ -206,10 +252,14 @@ pub(crate) fn write_patches(
     n: f64,
     out: &mut [Patch; MAX_PATCHES],
 ) -> Result<usize, ContactError> {
-    let count = sets.len();
+    // a patch that carries nothing ([`sets_force`]) is not a patch
+    let mut count = 0;
     let mut total = 0.0;
-    for c in 0..count {
-        total += sets[c].write_patch(p0[c], delta, &mut out[c]);
+    for c in 0..sets.len() {
+        if p0[c] > 0.0 {
+            total += sets[c].write_patch(p0[c], delta, &mut out[count]);
+            count += 1;
+        }
     }
     if !(total.is_finite() && total > 0.0) {
         return Err(ContactError::NoConvergence(n));
@@ -280,4 +330,76 @@ pub fn solve_with_epsilon_resolution(
         Ok(sets_force(&sets[..count], material, &mut p0))
     })?;
     write_patches(&sets[..count], &p0, delta, normal_force, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::normal::tests::{quadratic, two_lobed};
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// Separate patches press on each other through the half-space ([`sets_force`]): two equal
+    /// lobes 20 mm apart (lateral radius 0.3 m against a laterally flat wheel of rolling radius
+    /// 0.46 m, patches of about 7 x 5 mm) under 80 kN share it equally, and each lowers the
+    /// surface under the other by Boussinesq's `u = P / (pi E* d)` (P = 40 kN, two bodies of
+    /// one steel; the far-field point load misses terms of order (a / d)^2 / 8 of it). One lobe
+    /// alone carries `P = K delta_1^(3/2)` (the virtual penetration's patch grows as sqrt(delta),
+    /// p0 as sqrt(delta)); with the patches' shapes those of `delta` and their p0 from the local
+    /// approach less `u`, `K delta^(1/2) (delta - u) = P`, so `t = delta / delta_1` solves
+    /// `t^(1/2) (t - u / delta_1) = 1`: about 2/3 of u more approach (a patch that also shrank
+    /// by u would take all of u). Measured: the excess +0.22 % off that (KP and EKP); without
+    /// the interaction it is zero. Bounds: 2 % of the excess, and each patch's load within 1e-9
+    /// of half.
+    #[test]
+    fn separate_patches_press_on_each_other_as_boussinesq_gives() {
+        let m = Material::STEEL;
+        let (n, d) = (80.0e3, 20.0e-3);
+        let one = quadratic(1.0e9, 0.3, Surface::Rail, 0.0);
+        let two = two_lobed(d, 0.0);
+        let boussinesq = 0.5 * n / (PI * m.contact_modulus() * d);
+        for (name, solve) in [
+            (
+                "KP 0.5",
+                (|s: &LocalSections, f: f64, out: &mut [Patch; MAX_PATCHES]| {
+                    solve_with_epsilon(s, f, &Material::STEEL, 0.5, out)
+                }) as fn(&LocalSections, f64, &mut [Patch; MAX_PATCHES]) -> _,
+            ),
+            ("EKP", |s, f, out| {
+                super::super::ekp::solve(s, f, &Material::STEEL, out)
+            }),
+        ] {
+            let mut out = std::array::from_fn(|_| Patch::empty());
+            assert_eq!(solve(&one, 0.5 * n, &mut out).expect("one lobe"), 1);
+            let delta_one = out[0].penetration;
+            assert_eq!(solve(&two, n, &mut out).expect("two lobes"), 2, "{name}");
+            let delta_two = out[0].penetration;
+            for p in &out[..2] {
+                assert!(
+                    (p.normal_force / (0.5 * n) - 1.0).abs() < 1e-9,
+                    "{name}: {}",
+                    p.normal_force
+                );
+            }
+            let v = boussinesq / delta_one;
+            // Newton on t^(1/2) (t - v) = 1 from t = 1
+            let mut t = 1.0_f64;
+            for _ in 0..20 {
+                let g = t.sqrt() * (t - v) - 1.0;
+                let dg = 1.5 * t.sqrt() - 0.5 * v / t.sqrt();
+                t -= g / dg;
+            }
+            let expected = (t - 1.0) * delta_one;
+            let error = (delta_two - delta_one) / expected - 1.0;
+            eprintln!(
+                "{name}: approach {:.3} um alone, {:.3} um with the other patch; Boussinesq \
+                 {:.3} um, expected excess {:.3} um: {:+.2} %",
+                delta_one * 1e6,
+                delta_two * 1e6,
+                boussinesq * 1e6,
+                expected * 1e6,
+                100.0 * error
+            );
+            assert!(error.abs() < 0.02, "{name}: {error}");
+        }
+    }
 }

@@ -591,6 +591,34 @@ impl StripSet {
         (i_n, i_d)
     }
 
+    /// The integral of the unit pressure weighted by 1/r about the point (x, y) of another
+    /// patch (outside this one), by the midpoint rule over the elements: with
+    /// `2 (1 - nu^2) / (pi E)` times p0 the approach this patch's pressure gives there.
+    pub fn influence_at(&self, x: f64, y: f64) -> f64 {
+        let m = self.m;
+        let (shape, _) = element_shape(m);
+        let mut sum = 0.0;
+        for i in 0..self.n {
+            let len = self.x_lead[i] - self.x_trail[i];
+            if len <= 0.0 || self.amp[i] <= 0.0 {
+                continue;
+            }
+            let dx = len / m as f64;
+            let ry = self.y[i] - y;
+            let ry2 = ry * ry;
+            // no closer than half an element: the point lies outside the patch
+            let floor2 = 0.25 * (dx * dx + self.dy * self.dy);
+            let a = self.amp[i] * dx;
+            let mut s = 0.0;
+            for j in 0..m {
+                let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - x;
+                s += a * shape[j] / (rx * rx + ry2).max(floor2).sqrt();
+            }
+            sum += s * dx * self.dy;
+        }
+        sum
+    }
+
     /// Writes the strips and the pressure `p0 * amp * sqrt(...)` into `patch` and fills its
     /// derived fields. Returns the force carried.
     pub fn write_patch(&self, p0: f64, penetration: f64, patch: &mut Patch) -> f64 {
@@ -1081,7 +1109,7 @@ pub(crate) mod tests {
     }
 
     /// Two lobes: the rail touches at O and, `gap` higher, again around y = d.
-    fn two_lobed(d: f64, gap: f64) -> LocalSections {
+    pub(crate) fn two_lobed(d: f64, gap: f64) -> LocalSections {
         let mut s = quadratic(1.0e9, 0.3, Surface::Rail, 0.0);
         for k in 0..SECTION_SAMPLES {
             let y = s.y0[k];
