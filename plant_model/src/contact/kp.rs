@@ -347,7 +347,7 @@ mod tests {
     /// p0 as sqrt(delta)); with the patches' shapes those of `delta` and their p0 from the local
     /// approach less `u`, `K delta^(1/2) (delta - u) = P`, so `t = delta / delta_1` solves
     /// `t^(1/2) (t - u / delta_1) = 1`: about 2/3 of u more approach (a patch that also shrank
-    /// by u would take all of u). Measured: the excess +0.22 % off that (KP and EKP); without
+    /// by u would take all of u). Measured: the excess +0.13 % off that (KP and EKP); without
     /// the interaction it is zero. Bounds: 2 % of the excess, and each patch's load within 1e-9
     /// of half.
     #[test]

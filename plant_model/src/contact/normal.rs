@@ -16,6 +16,9 @@ use thiserror::Error;
 /// interpenetration splits into more intervals, the deepest `MAX_PATCHES` are kept.
 pub const MAX_PATCHES: usize = 4;
 
+/// Nodes of the quadrature along a strip of [`StripSet::influence_at`].
+pub const INFLUENCE_NODES: usize = 10;
+
 /// Elastic constants of wheel and rail/roller (quasi-identical bodies: both of this material).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
@@ -592,31 +595,41 @@ impl StripSet {
     }
 
     /// The integral of the unit pressure weighted by 1/r about the point (x, y) of another
-    /// patch (outside this one), by the midpoint rule over the elements: with
-    /// `2 (1 - nu^2) / (pi E)` times p0 the approach this patch's pressure gives there.
+    /// patch (outside this one): with `2 (1 - nu^2) / (pi E)` times p0 the approach this
+    /// patch's pressure gives there. Along each strip the pressure is semi-elliptic,
+    /// `amp (l/2)^2 sqrt(1 - t^2)` over `x = x_c + t l/2`, so the strip's integral is
+    /// Gauss-Chebyshev's of the second kind on [`INFLUENCE_NODES`] nodes (exact for a
+    /// polynomial 1/r of degree 2 K - 1; the point lies outside the patch, where 1/r is
+    /// smooth), r floored at half an element.
     pub fn influence_at(&self, x: f64, y: f64) -> f64 {
-        let m = self.m;
-        let (shape, _) = element_shape(m);
+        const K: usize = INFLUENCE_NODES;
+        let mut t = [0.0; K];
+        let mut w = [0.0; K];
+        for k in 0..K {
+            let theta = (k + 1) as f64 * PI / (K + 1) as f64;
+            t[k] = theta.cos();
+            w[k] = PI / (K + 1) as f64 * theta.sin().powi(2);
+        }
         let mut sum = 0.0;
         for i in 0..self.n {
             let len = self.x_lead[i] - self.x_trail[i];
             if len <= 0.0 || self.amp[i] <= 0.0 {
                 continue;
             }
-            let dx = len / m as f64;
+            let half = 0.5 * len;
+            let xc = self.x_trail[i] + half - x;
             let ry = self.y[i] - y;
             let ry2 = ry * ry;
-            // no closer than half an element: the point lies outside the patch
+            let dx = len / self.m as f64;
             let floor2 = 0.25 * (dx * dx + self.dy * self.dy);
-            let a = self.amp[i] * dx;
             let mut s = 0.0;
-            for j in 0..m {
-                let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - x;
-                s += a * shape[j] / (rx * rx + ry2).max(floor2).sqrt();
+            for k in 0..K {
+                let rx = xc + half * t[k];
+                s += w[k] / (rx * rx + ry2).max(floor2).sqrt();
             }
-            sum += s * dx * self.dy;
+            sum += self.amp[i] * half * half * s;
         }
-        sum
+        sum * self.dy
     }
 
     /// Writes the strips and the pressure `p0 * amp * sqrt(...)` into `patch` and fills its
@@ -1081,6 +1094,55 @@ pub(crate) mod tests {
     const N: f64 = 80.0e3;
     const R_W: f64 = 0.46;
     const EPS_KP: f64 = kp::EPSILON;
+
+    /// [`StripSet::influence_at`] against the integral itself: an elliptic patch (semi-axes
+    /// 6 x 4 mm, the Hertzian pressure `sqrt(1 - (x/a)^2 - (y/b)^2)`) seen from points beside
+    /// it, its 1/r integral summed on 2000 points along each strip: within 1e-3 from 0.5 mm
+    /// off its edge to 20 mm away. There, 20 mm along y, it is within 2e-3 of the point load
+    /// `P / r` (P from [`StripSet::integrals`]): measured -1.8e-3, of which -1.0e-3 is the far
+    /// field's `(2 b^2 - a^2) / (10 r^2)` and the rest the midpoint sum of P.
+    #[test]
+    fn influence_at_is_the_one_over_r_integral_of_the_patch() {
+        let (a, b) = (6.0e-3, 4.0e-3);
+        let mut set = StripSet::EMPTY;
+        set.place(-b, b, Resolution::FULL);
+        for i in 0..set.n {
+            let l = a * (1.0 - (set.y[i] / b).powi(2)).sqrt();
+            set.x_lead[i] = l;
+            set.x_trail[i] = -l;
+            // sqrt(1 - (x/a)^2 - (y/b)^2) = (1/a) sqrt(l^2 - x^2)
+            set.amp[i] = 1.0 / a;
+        }
+        let brute = |x: f64, y: f64| {
+            let k = 2000;
+            let mut sum = 0.0;
+            for i in 0..set.n {
+                let l = set.x_lead[i];
+                let dx = 2.0 * l / k as f64;
+                for j in 0..k {
+                    let u = -l + (j as f64 + 0.5) * dx;
+                    let p = set.amp[i] * (l * l - u * u).max(0.0).sqrt();
+                    sum += p * dx * set.dy / ((u - x).powi(2) + (set.y[i] - y).powi(2)).sqrt();
+                }
+            }
+            sum
+        };
+        for (x, y) in [
+            (0.0, b + 0.5e-3),
+            (0.0, b + 3.0e-3),
+            (a + 0.5e-3, 0.0),
+            (5.0e-3, 6.0e-3),
+            (0.0, 20.0e-3),
+        ] {
+            let (q, r) = (set.influence_at(x, y), brute(x, y));
+            assert!((q / r - 1.0).abs() < 1e-3, "({x}, {y}): {q} against {r}");
+        }
+        let load = set.integrals().0;
+        let r = 20.0e-3;
+        let far = set.influence_at(0.0, r) / (load / r) - 1.0;
+        eprintln!("20 mm: {far:e} off the point load");
+        assert!(far.abs() < 2e-3, "{far}");
+    }
 
     /// Sections of two bodies with constant lateral radii (Hertzian), 161 samples at 0.5 mm.
     pub(crate) fn quadratic(
