@@ -4,7 +4,7 @@
 //! cases (issue 3, point 8: CONTACT's role, played here by the exact solution on the same
 //! undeformed separation).
 
-use rig_plant::contact::case::SHARED_PLANE_ANGLE;
+use rig_plant::contact::case::{CaseInput, ContactContext, SHARED_PLANE_ANGLE, SurfaceChoice};
 use rig_plant::contact::ekp::{self, CrestPressure};
 use rig_plant::contact::halfspace::{
     ExactOptions, ExactSolution, Grid, rectangle_integral, solve_on_grid, solve_sections,
@@ -332,30 +332,64 @@ fn case_sections(dy: f64, yaw: f64, surface: Surface) -> (LocalSections, Window)
     )
 }
 
-/// A compared model: one of the normal models, or the EKP with (3.22) as printed.
+/// A compared model: one of the normal models, or the EKP with (3.22) as printed, on the
+/// case's one window; or the EKP through `rig contact`'s path (`ContactContext::evaluate`),
+/// which gives a Split case's two points a window each and splits the force between them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Column {
     Model(NormalModel),
     EkpThesisCrest,
+    RigContact,
 }
 
-const COLUMNS: [Column; 4] = [
+const COLUMNS: [Column; 5] = [
     Column::Model(NormalModel::Hertz),
     Column::Model(NormalModel::Kp),
     Column::Model(NormalModel::Ekp),
     Column::EkpThesisCrest,
+    Column::RigContact,
 ];
-const NAMES: [&str; 4] = ["Hertz", "KP", "EKP", "EKP (3.22)"];
+const NAMES: [&str; 5] = ["Hertz", "KP", "EKP", "EKP (3.22)", "rig contact"];
 const HERTZ: usize = 0;
 const KP: usize = 1;
 const EKP: usize = 2;
 const EKP_THESIS: usize = 3;
+const RIG_CONTACT: usize = 4;
+
+/// (area m^2, p_max Pa, patches) of `rig contact --model ekp --roll-mrad 0` on the right wheel.
+fn rig_contact(force: f64, dy: f64, yaw: f64, surface: Surface) -> (f64, f64, usize) {
+    static C: OnceLock<ContactContext> = OnceLock::new();
+    let context = C.get_or_init(|| {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+        ContactContext::from_rig(&rig).expect("context")
+    });
+    let case = CaseInput {
+        side: Side::Right,
+        dy,
+        yaw,
+        normal_force: force,
+        roll: Some(0.0),
+        surface: match surface {
+            Surface::Rail => SurfaceChoice::Rail,
+            Surface::Roller { radius } => SurfaceChoice::Roller {
+                radius: Some(radius),
+            },
+        },
+        model: Some(NormalModel::Ekp),
+        mu: None,
+        speed: 100.0 / 3.6,
+        creepages: None,
+    };
+    let r = context.evaluate(&case).expect("rig contact evaluates");
+    (r.area_mm2 * 1e-6, r.p_max_mpa * 1e6, r.n_patches)
+}
 
 /// (area m^2, p_max Pa, patches) of a model on the sections.
 fn model(c: Column, s: &LocalSections, force: f64) -> (f64, f64, usize) {
     let mut out: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
     let k = match c {
         Column::Model(m) => solve_normal(m, s, force, &STEEL, &mut out),
+        Column::RigContact => unreachable!("rig contact runs on the case, not on sections"),
         Column::EkpThesisCrest => ekp::solve_with(
             s,
             force,
@@ -386,7 +420,7 @@ struct Row {
     dy_mm: f64,
     window: Window,
     exact: (f64, f64, usize),
-    models: [(f64, f64, usize); 4],
+    models: [(f64, f64, usize); 5],
 }
 
 fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row> {
@@ -414,14 +448,19 @@ fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row
                 dy_mm,
                 window,
                 exact: (e.area, e.p_max, e.n_patches()),
-                models: COLUMNS.map(|c| model(c, &s, force)),
+                models: COLUMNS.map(|c| match c {
+                    Column::RigContact => {
+                        rig_contact(force, dy_mm * 1e-3, yaw_mrad * 1e-3, surface)
+                    }
+                    _ => model(c, &s, force),
+                }),
             }
         })
         .collect()
 }
 
 /// R^2 of area and p_max per column ([`COLUMNS`]).
-type R2 = [[f64; 2]; 4];
+type R2 = [[f64; 2]; 5];
 
 /// R^2 of area and p_max per column on all rows and on the rows of one contact angle (no
 /// Split window), printing the table and the worst cases.
@@ -446,7 +485,7 @@ fn report(rows: &[Row]) -> (R2, R2) {
         }
         eprintln!("{line}");
     }
-    let mut out = [[0.0; 2]; 4];
+    let mut out = [[0.0; 2]; 5];
     for (k, name) in NAMES.iter().enumerate() {
         let a: Vec<f64> = rows.iter().map(|r| r.models[k].0).collect();
         let p: Vec<f64> = rows.iter().map(|r| r.models[k].1).collect();
@@ -472,7 +511,7 @@ fn report(rows: &[Row]) -> (R2, R2) {
             wp.1
         );
     }
-    let mut single_angle = [[0.0; 2]; 4];
+    let mut single_angle = [[0.0; 2]; 5];
     for (what, keep) in [
         (
             "Table 3.2's own dy (-1, 0, 1, 5 mm)",
@@ -604,10 +643,23 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
         e1[1] > 0.9 && e1[1] > t1[1] + 0.3,
         "p_max, one contact angle: EKP {e1:?} EKP (3.22) {t1:?}"
     );
+    // `rig contact` (what a user's or a reference set's cases run through) gives the EKP's
+    // patches of the one window: on the Split cases its interpenetration runs out of the
+    // tread point's window into the flange root's, and it falls back to the merged window
+    for r in &rows {
+        let (e, c) = (r.models[EKP], r.models[RIG_CONTACT]);
+        assert!(
+            (c.0 / e.0 - 1.0).abs() < 1e-9 && (c.1 / e.1 - 1.0).abs() < 1e-9 && c.2 == e.2,
+            "{}: rig contact {c:?}, EKP {e:?}",
+            r.label
+        );
+    }
 }
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
-/// the Table 3.2-type set. Not met. At 128 x 128 (R^2 area / p_max):
+/// the Table 3.2-type set, through `rig contact`'s path (the EKP column: identical on every case of
+/// both sets, each Split window falling back to the merged one). Not met. At 128 x 128 (R^2
+/// area / p_max):
 ///
 /// | | rail, all 63 | rail, one contact angle (57) | 1.0 m roller, all 63 | roller, one angle (54) |
 /// |---|---|---|---|---|
@@ -647,7 +699,7 @@ fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     let opts = ExactOptions::default();
     for surface in [Surface::Rail, ROLLER] {
         let rows = run_cases(&table_3_2_set(surface), &opts);
-        let ekp = report(&rows).0[EKP];
+        let ekp = report(&rows).0[RIG_CONTACT];
         assert!(ekp[0] >= 0.98, "{surface:?}: EKP area R2 {}", ekp[0]);
         assert!(ekp[1] >= 0.93, "{surface:?}: EKP p_max R2 {}", ekp[1]);
     }
