@@ -643,10 +643,14 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
         e1[1] > 0.9 && e1[1] > t1[1] + 0.3,
         "p_max, one contact angle: EKP {e1:?} EKP (3.22) {t1:?}"
     );
-    // `rig contact` (what a user's or a reference set's cases run through) gives the EKP's
-    // patches of the one window: on the Split cases its interpenetration runs out of the
-    // tread point's window into the flange root's, and it falls back to the merged window
-    for r in &rows {
+    assert_rig_contact_is_the_ekp(&rows);
+}
+
+/// `rig contact` (what a user's or a reference set's cases run through) gives the EKP's
+/// patches of the one window: on the Split cases its interpenetration runs out of the tread
+/// point's window into the flange root's, and it falls back to the merged window.
+fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
+    for r in rows {
         let (e, c) = (r.models[EKP], r.models[RIG_CONTACT]);
         assert!(
             (c.0 / e.0 - 1.0).abs() < 1e-9 && (c.1 / e.1 - 1.0).abs() < 1e-9 && c.2 == e.2,
@@ -681,7 +685,8 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
 /// f = epsilon delta), the convex ones -3 to -7 % each (epsilon 0.5 against 0.55). p_max: with
 /// the Hertzian crest the cases of one contact angle are at 0.94; what is left is the Split
 /// windows at dy 5 mm (tread and flange root): 80 kN dy 5 mm 0 mrad -31 % (the tread patch
-/// carrying too much of the load), and before the patches' interaction, 25 mrad +68 %: the
+/// carrying too much of the load; 25 mrad is now +7.6 %), and before the patches' interaction,
+/// 25 mrad +68 %: the
 /// narrow flange-root patch of 1.3 mm, whose exact length is 8.8 mm and whose strips of (3.10)
 /// are 5.8 mm long (the KP's are as short; Hertz on its local curvatures gives 11.1 mm). That
 /// patch is an ellipse elongated along x, and at one approach Hertz's contact reaches
@@ -715,5 +720,6 @@ fn table_3_2_set_against_exact() {
         let rows = run_cases(&table_3_2_set(surface), &opts);
         let (all, one_angle) = report(&rows);
         eprintln!("{surface:?}: all {all:?}, one contact angle {one_angle:?}");
+        assert_rig_contact_is_the_ekp(&rows);
     }
 }

@@ -10,7 +10,10 @@
 //! same approach of the bodies: each has its own initial point (deepest point of its interval),
 //! local approach `delta - f(y_ref)` and p0, and the forces follow, summing to N. Where the KP
 //! method neglects the patches' interaction through the half-space, here each patch's
-//! displacement at its reference point counts the others' pressure too ([`sets_force`]).
+//! displacement at its reference point counts the others' pressure too ([`sets_force`]): the
+//! patches of one window (one tangent plane). Contact points solved in windows of their own
+//! (`case::ContactContext`'s split windows, the plants' separate contact points) do not
+//! interact.
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
@@ -225,13 +228,15 @@ pub(crate) fn sets_force(
         for _ in 0..COUPLING_PASSES {
             let mut change = 0.0_f64;
             for c in 0..n {
-                if i_d[c] <= 0.0 {
+                if i_d[c].is_nan() || i_d[c] <= 0.0 {
                     continue;
                 }
                 let others: f64 = (0..n).map(|d| p0[d] * i_cd[c][d]).sum();
                 // kp_p0 of the local approach less the others' displacement
                 let next = kp_p0(material, 1.0, 1.0) * sets[c].delta_local;
-                let next = ((next - others) / i_d[c]).max(0.0);
+                let next = (next - others) / i_d[c];
+                // p0 >= 0; a NaN goes on to the root search, as without the interaction
+                let next = if next < 0.0 { 0.0 } else { next };
                 change = change.max((next - p0[c]).abs() / next.max(p0[c]).max(f64::MIN_POSITIVE));
                 p0[c] = next;
             }
@@ -342,14 +347,15 @@ mod tests {
     /// lobes 20 mm apart (lateral radius 0.3 m against a laterally flat wheel of rolling radius
     /// 0.46 m, patches of about 7 x 5 mm) under 80 kN share it equally, and each lowers the
     /// surface under the other by Boussinesq's `u = P / (pi E* d)` (P = 40 kN, two bodies of
-    /// one steel; the far-field point load misses terms of order (a / d)^2 / 8 of it). One lobe
+    /// one steel; the point load misses the quadrupole `(2 b^2 - a^2) / (10 d^2)` of it, about
+    /// 1e-4 here). One lobe
     /// alone carries `P = K delta_1^(3/2)` (the virtual penetration's patch grows as sqrt(delta),
     /// p0 as sqrt(delta)); with the patches' shapes those of `delta` and their p0 from the local
     /// approach less `u`, `K delta^(1/2) (delta - u) = P`, so `t = delta / delta_1` solves
     /// `t^(1/2) (t - u / delta_1) = 1`: about 2/3 of u more approach (a patch that also shrank
     /// by u would take all of u). Measured: the excess +0.13 % off that (KP and EKP); without
-    /// the interaction it is zero. Bounds: 2 % of the excess, and each patch's load within 1e-9
-    /// of half.
+    /// the interaction it is -100 %, with kappa twice too large +100 %. Bound: 0.5 % of the
+    /// excess (each patch's load, half of N by symmetry, is checked as well).
     #[test]
     fn separate_patches_press_on_each_other_as_boussinesq_gives() {
         let m = Material::STEEL;
@@ -399,7 +405,7 @@ mod tests {
                 expected * 1e6,
                 100.0 * error
             );
-            assert!(error.abs() < 0.02, "{name}: {error}");
+            assert!(error.abs() < 0.005, "{name}: {error}");
         }
     }
 }

@@ -598,9 +598,9 @@ impl StripSet {
     /// patch (outside this one): with `2 (1 - nu^2) / (pi E)` times p0 the approach this
     /// patch's pressure gives there. Along each strip the pressure is semi-elliptic,
     /// `amp (l/2)^2 sqrt(1 - t^2)` over `x = x_c + t l/2`, so the strip's integral is
-    /// Gauss-Chebyshev's of the second kind on [`INFLUENCE_NODES`] nodes (exact for a
-    /// polynomial 1/r of degree 2 K - 1; the point lies outside the patch, where 1/r is
-    /// smooth), r floored at half an element.
+    /// Gauss-Chebyshev's of the second kind on [`INFLUENCE_NODES`] nodes (exact where 1/r
+    /// along the strip is a polynomial of degree up to 2 K - 1; the point lies outside the
+    /// patch, where 1/r is smooth), r floored at half an element's diagonal.
     pub fn influence_at(&self, x: f64, y: f64) -> f64 {
         const K: usize = INFLUENCE_NODES;
         let mut t = [0.0; K];
@@ -725,7 +725,8 @@ fn asinh_difference(a: f64, b: f64, u: f64, ra: f64, rb: f64) -> f64 {
 /// The KP relation between the approach at the reference point and p0 (Kik and Piotrowski, the
 /// method the thesis cites for p0 under (3.11)): the sum of both bodies' elastic half-space
 /// displacements at the reference point equals the local approach,
-/// `delta_local = 2 (1 - nu^2) / (pi E) * p0 * I_delta`, so `p0 = E* delta_local / (pi/... )`.
+/// `delta_local = 2 (1 - nu^2) / (pi E) * p0 * I_delta`, so
+/// `p0 = pi E delta_local / (2 (1 - nu^2) I_delta)`.
 pub(crate) fn kp_p0(material: &Material, delta_local: f64, i_delta: f64) -> f64 {
     if i_delta <= 0.0 || delta_local <= 0.0 {
         return 0.0;
@@ -1097,10 +1098,11 @@ pub(crate) mod tests {
 
     /// [`StripSet::influence_at`] against the integral itself: an elliptic patch (semi-axes
     /// 6 x 4 mm, the Hertzian pressure `sqrt(1 - (x/a)^2 - (y/b)^2)`) seen from points beside
-    /// it, its 1/r integral summed on 2000 points along each strip: within 1e-3 from 0.5 mm
-    /// off its edge to 20 mm away. There, 20 mm along y, it is within 2e-3 of the point load
-    /// `P / r` (P from [`StripSet::integrals`]): measured -1.8e-3, of which -1.0e-3 is the far
-    /// field's `(2 b^2 - a^2) / (10 r^2)` and the rest the midpoint sum of P.
+    /// it, its 1/r integral summed on 2000 points along each strip: within 2e-4 from 0.5 mm
+    /// off its edge to 20 mm away (measured 5e-5 at most). There, 20 mm along y, it is the
+    /// far field of the load P (the strips' continuous semi-ellipses, `amp pi l^2 / 2` each):
+    /// `P / r (1 + (2 b^2 - a^2) / (10 r^2))`, the quadrupole term -1.0e-3, within 2e-4
+    /// (measured 1.0e-4: the next term, of order (a / r)^4).
     #[test]
     fn influence_at_is_the_one_over_r_integral_of_the_patch() {
         let (a, b) = (6.0e-3, 4.0e-3);
@@ -1135,13 +1137,17 @@ pub(crate) mod tests {
             (0.0, 20.0e-3),
         ] {
             let (q, r) = (set.influence_at(x, y), brute(x, y));
-            assert!((q / r - 1.0).abs() < 1e-3, "({x}, {y}): {q} against {r}");
+            eprintln!("({x}, {y}): {:e} off the brute-force sum", q / r - 1.0);
+            assert!((q / r - 1.0).abs() < 2e-4, "({x}, {y}): {q} against {r}");
         }
-        let load = set.integrals().0;
+        let load: f64 = (0..set.n)
+            .map(|i| set.amp[i] * 0.5 * PI * set.x_lead[i].powi(2) * set.dy)
+            .sum();
         let r = 20.0e-3;
-        let far = set.influence_at(0.0, r) / (load / r) - 1.0;
-        eprintln!("20 mm: {far:e} off the point load");
-        assert!(far.abs() < 2e-3, "{far}");
+        let far_field = load / r * (1.0 + (2.0 * b * b - a * a) / (10.0 * r * r));
+        let far = set.influence_at(0.0, r) / far_field - 1.0;
+        eprintln!("20 mm: {far:e} off the far field");
+        assert!(far.abs() < 2e-4, "{far}");
     }
 
     /// Sections of two bodies with constant lateral radii (Hertzian), 161 samples at 0.5 mm.
