@@ -17,8 +17,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
-    kp_p0, radius_at, scale_pressure, search_penetration,
+    ContactError, Curve, InfluenceRule, MAX_PATCHES, Material, Resolution, StripSet, WarmStart,
+    check_inputs, kp_p0, radius_at, scale_pressure, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, Surface, hertz};
 
@@ -218,10 +218,11 @@ pub(crate) fn sets_force(
     if n > 1 {
         // I_cd: the 1/r integral of patch d's unit pressure about patch c's reference point
         let mut i_cd = [[0.0; MAX_PATCHES]; MAX_PATCHES];
+        let rule = InfluenceRule::new();
         for c in 0..n {
             for d in 0..n {
                 if d != c && p0[d] > 0.0 {
-                    i_cd[c][d] = sets[d].influence_at(sets[c].x_ref, sets[c].y_ref);
+                    i_cd[c][d] = sets[d].influence_at(&rule, sets[c].x_ref, sets[c].y_ref);
                 }
             }
         }

@@ -19,6 +19,37 @@ pub const MAX_PATCHES: usize = 4;
 /// Nodes of the quadrature along a strip of [`StripSet::influence_at`].
 pub const INFLUENCE_NODES: usize = 10;
 
+/// Gauss-Chebyshev's rule of the second kind on [`INFLUENCE_NODES`] nodes:
+/// `int_-1^1 sqrt(1 - t^2) g(t) dt ~ sum_k w_k g(t_k)`, `t_k = cos(theta_k)`,
+/// `w_k = pi / (K + 1) sin^2(theta_k)`, `theta_k = k pi / (K + 1)`, k = 1..K.
+#[derive(Debug, Clone, Copy)]
+pub struct InfluenceRule {
+    t: [f64; INFLUENCE_NODES],
+    w: [f64; INFLUENCE_NODES],
+}
+
+impl InfluenceRule {
+    pub fn new() -> Self {
+        const K: usize = INFLUENCE_NODES;
+        let mut rule = InfluenceRule {
+            t: [0.0; K],
+            w: [0.0; K],
+        };
+        for k in 0..K {
+            let theta = (k + 1) as f64 * PI / (K + 1) as f64;
+            rule.t[k] = theta.cos();
+            rule.w[k] = PI / (K + 1) as f64 * theta.sin().powi(2);
+        }
+        rule
+    }
+}
+
+impl Default for InfluenceRule {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Elastic constants of wheel and rail/roller (quasi-identical bodies: both of this material).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
@@ -601,15 +632,9 @@ impl StripSet {
     /// Gauss-Chebyshev's of the second kind on [`INFLUENCE_NODES`] nodes (exact where 1/r
     /// along the strip is a polynomial of degree up to 2 K - 1; the point lies outside the
     /// patch, where 1/r is smooth), r floored at half an element's diagonal.
-    pub fn influence_at(&self, x: f64, y: f64) -> f64 {
+    pub fn influence_at(&self, rule: &InfluenceRule, x: f64, y: f64) -> f64 {
         const K: usize = INFLUENCE_NODES;
-        let mut t = [0.0; K];
-        let mut w = [0.0; K];
-        for k in 0..K {
-            let theta = (k + 1) as f64 * PI / (K + 1) as f64;
-            t[k] = theta.cos();
-            w[k] = PI / (K + 1) as f64 * theta.sin().powi(2);
-        }
+        let (t, w) = (&rule.t, &rule.w);
         let mut sum = 0.0;
         for i in 0..self.n {
             let len = self.x_lead[i] - self.x_trail[i];
@@ -1115,6 +1140,7 @@ pub(crate) mod tests {
             // sqrt(1 - (x/a)^2 - (y/b)^2) = (1/a) sqrt(l^2 - x^2)
             set.amp[i] = 1.0 / a;
         }
+        let rule = InfluenceRule::new();
         let brute = |x: f64, y: f64| {
             let k = 2000;
             let mut sum = 0.0;
@@ -1136,7 +1162,7 @@ pub(crate) mod tests {
             (5.0e-3, 6.0e-3),
             (0.0, 20.0e-3),
         ] {
-            let (q, r) = (set.influence_at(x, y), brute(x, y));
+            let (q, r) = (set.influence_at(&rule, x, y), brute(x, y));
             eprintln!("({x}, {y}): {:e} off the brute-force sum", q / r - 1.0);
             assert!((q / r - 1.0).abs() < 2e-4, "({x}, {y}): {q} against {r}");
         }
@@ -1145,7 +1171,7 @@ pub(crate) mod tests {
             .sum();
         let r = 20.0e-3;
         let far_field = load / r * (1.0 + (2.0 * b * b - a * a) / (10.0 * r * r));
-        let far = set.influence_at(0.0, r) / far_field - 1.0;
+        let far = set.influence_at(&rule, 0.0, r) / far_field - 1.0;
         eprintln!("20 mm: {far:e} off the far field");
         assert!(far.abs() < 2e-4, "{far}");
     }
