@@ -334,7 +334,9 @@ fn case_sections(dy: f64, yaw: f64, surface: Surface) -> (LocalSections, Window)
 
 /// A compared model: one of the normal models, or the EKP with (3.22) as printed, on the
 /// case's one window; or the EKP through `rig contact`'s path (`ContactContext::evaluate`),
-/// which gives a Split case's two points a window each and splits the force between them.
+/// which gives a Split case's two points a window each and splits the force between them
+/// where their interpenetrations stay apart (on this set every Split case falls back to the
+/// merged window: [`assert_rig_contact_is_the_ekp`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Column {
     Model(NormalModel),
@@ -672,23 +674,23 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 /// | KP | 0.912 / 0.319 | 0.922 / 0.567 | 0.896 / 0.180 | 0.909 / 0.614 |
 ///
 /// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
-/// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702
-/// and 0.915 / 0.781; before a yawed strip's dip below its
-/// lateral section was counted in the width (`Yawed::strip_floor`) the EKP with (3.22) gave
-/// 0.921 / 0.567 and 0.922 / 0.266; before the compressed curvature of (3.14)/(3.17) was taken
-/// on the compressed graph and q of (3.22)-(3.24) was kept between m and the reference,
-/// 0.916 / 0.365 and 0.915 / 0.042.
+/// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702 and
+/// 0.915 / 0.781; before a yawed strip's dip below its lateral section was counted in the
+/// width (`Yawed::strip_floor`) the EKP with (3.22) gave 0.921 / 0.567 and 0.922 / 0.266;
+/// before the compressed curvature of (3.14)/(3.17) was taken on the compressed graph and q of
+/// (3.22)-(3.24) was kept between m and the reference, 0.916 / 0.365 and 0.915 / 0.042.
 ///
 /// Where the residuals are. Area (0.082 of the total sum of squares on the rail): the conformal
 /// single patches at dy 1-2 mm (EKP -12 to -26 %: the exact contact runs out over the flat
 /// shoulder of the separation to f of about 0.7 delta, the KP family's width stops at
 /// f = epsilon delta), the convex ones -3 to -7 % each (epsilon 0.5 against 0.55). p_max: with
 /// the Hertzian crest the cases of one contact angle are at 0.94; what is left is the Split
-/// windows at dy 5 mm (tread and flange root): 80 kN dy 5 mm 0 mrad -31 % (the tread patch
-/// carrying too much of the load; 25 mrad is now +7.6 %), and before the patches' interaction,
-/// 25 mrad +68 %: the
-/// narrow flange-root patch of 1.3 mm, whose exact length is 8.8 mm and whose strips of (3.10)
-/// are 5.8 mm long (the KP's are as short; Hertz on its local curvatures gives 11.1 mm). That
+/// windows at dy 5 mm (tread and flange root), all short of the flange-root crest: 80 kN dy 5 mm
+/// 0 mrad -31 % (the EKP's flange-root patch of 26.3 mm^2 at 1619 MPa, where the exact total
+/// area less the EKP's tread patch leaves it about 16 mm^2; 25 mrad is now +7.6 %). Before the
+/// patches' interaction 25 mrad was +68 %: the narrow flange-root patch of 1.3 mm, whose exact
+/// length is 8.8 mm and whose strips of (3.10) are 5.8 mm long (the KP's are as short; Hertz on
+/// its local curvatures gives 11.1 mm). That
 /// patch is an ellipse elongated along x, and at one approach Hertz's contact reaches
 /// `eps_major delta` along its major axis and `eps_minor delta` along its minor one, with
 /// `eps_major + eps_minor = 1` and eps_major 0.56 / 0.61 / 0.66 / 0.70 / 0.73 at curvature

@@ -226,18 +226,15 @@ pub(crate) fn sets_force(
                 }
             }
         }
+        // kappa: the approach per unit of p0 times the 1/r integral
+        let kappa = 1.0 / kp_p0(material, 1.0, 1.0);
         for _ in 0..COUPLING_PASSES {
             let mut change = 0.0_f64;
             for c in 0..n {
-                if i_d[c].is_nan() || i_d[c] <= 0.0 {
-                    continue;
-                }
                 let others: f64 = (0..n).map(|d| p0[d] * i_cd[c][d]).sum();
-                // kp_p0 of the local approach less the others' displacement
-                let next = kp_p0(material, 1.0, 1.0) * sets[c].delta_local;
-                let next = (next - others) / i_d[c];
-                // p0 >= 0; a NaN goes on to the root search, as without the interaction
-                let next = if next < 0.0 { 0.0 } else { next };
+                // the KP relation on the local approach less the others' displacement: 0 where
+                // that is not positive (p0 >= 0); a NaN goes on to the root search
+                let next = kp_p0(material, sets[c].delta_local - kappa * others, i_d[c]);
                 change = change.max((next - p0[c]).abs() / next.max(p0[c]).max(f64::MIN_POSITIVE));
                 p0[c] = next;
             }
