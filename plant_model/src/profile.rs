@@ -152,6 +152,12 @@ pub struct CubicSpline {
     y: Vec<f64>,
     /// Second derivatives at the knots.
     m: Vec<f64>,
+    /// Interval search: `bins[j]` is the last knot at or before `x[0] + j / bin_scale`, so the
+    /// interval of `t` is found from its bin by a short forward scan (knots are dense where a
+    /// profile is curved, but a bisection over hundreds of them for every point of every
+    /// contact search is what the table build spent most of its time on).
+    bins: Vec<usize>,
+    bin_scale: f64,
 }
 
 impl CubicSpline {
@@ -180,11 +186,38 @@ impl CubicSpline {
         for i in (1..n - 1).rev() {
             m[i] = d_prime[i] - c_prime[i] * m[i + 1];
         }
+        let nbins = 2 * n;
+        let bin_scale = nbins as f64 / (x[n - 1] - x[0]);
+        let bins = (0..=nbins)
+            .map(|j| {
+                let t = x[0] + j as f64 / bin_scale;
+                x.partition_point(|&v| v <= t).clamp(1, n - 1) - 1
+            })
+            .collect();
         Some(CubicSpline {
             x: x.to_vec(),
             y: y.to_vec(),
             m,
+            bins,
+            bin_scale,
         })
+    }
+
+    /// The interval `k` of `t` strictly inside the knots: the last knot at or before `t`, at
+    /// most the last but one.
+    fn interval(&self, t: f64) -> usize {
+        let n = self.x.len();
+        let j = (((t - self.x[0]) * self.bin_scale) as usize).min(self.bins.len() - 1);
+        let mut k = self.bins[j];
+        // The bin's start is rounded: step back if it lies past t, forwards while the next
+        // knot is at or before t.
+        while k > 0 && self.x[k] > t {
+            k -= 1;
+        }
+        while k + 2 < n && self.x[k + 1] <= t {
+            k += 1;
+        }
+        k
     }
 
     /// Range of the knots.
@@ -206,8 +239,7 @@ impl CubicSpline {
                 d2z: if t == e { at.d2z } else { 0.0 },
             };
         }
-        let k = self.x.partition_point(|&v| v <= t).clamp(1, n - 1) - 1;
-        self.eval_interval(k, t)
+        self.eval_interval(self.interval(t), t)
     }
 
     fn eval_interval(&self, k: usize, t: f64) -> ProfileEval {
@@ -1046,6 +1078,38 @@ mod tests {
 
     fn root() -> PathBuf {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The binned interval search finds the interval a bisection finds, for knots spaced
+    /// unevenly (dense patches among sparse ones, as measured profiles are) and any t inside.
+    mod interval {
+        use super::super::CubicSpline;
+        use proptest::prelude::*;
+
+        proptest! {
+            #[test]
+            fn binned_search_is_the_bisection(
+                steps in proptest::collection::vec(prop_oneof![1.0e-6..1.0e-5, 1.0e-3..2.0e-2], 3..400),
+                ts in proptest::collection::vec(0.0..1.0f64, 50),
+            ) {
+                let mut x: Vec<f64> = vec![-0.07];
+                for h in &steps {
+                    x.push(x[x.len() - 1] + h);
+                }
+                let y: Vec<f64> = x.iter().map(|v: &f64| (40.0 * v).sin() * 1e-3).collect();
+                let s = CubicSpline::natural(&x, &y).expect("spline");
+                let n = x.len();
+                let mut at = ts.iter().map(|u| x[0] + u * (x[n - 1] - x[0])).collect::<Vec<_>>();
+                at.extend(&x[1..n - 1]);
+                for t in at {
+                    if t <= x[0] || t >= x[n - 1] {
+                        continue;
+                    }
+                    let bisection = x.partition_point(|&v| v <= t).clamp(1, n - 1) - 1;
+                    prop_assert_eq!(s.interval(t), bisection, "t = {}", t);
+                }
+            }
+        }
     }
 
     pub(crate) fn s1002() -> Profile {
