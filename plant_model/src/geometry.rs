@@ -77,6 +77,7 @@
 
 use crate::contact::{LocalSections, SECTION_SAMPLES, Surface};
 use crate::profile::{Profile, ProfileError, ProfileKind, ProfileSetup};
+use rayon::prelude::*;
 use thiserror::Error;
 
 /// Two minima of one wheel's separation closer than this (m) are both contact points (the
@@ -426,8 +427,22 @@ impl ContactGeometry {
         s: f64,
         theta: f64,
     ) -> Option<f64> {
-        let sigma = side.sigma();
         let r = self.setup.wheel_radius + self.wheel.z(s);
+        self.separation_at_radius(pose, side, surface, s, r, theta)
+    }
+
+    /// [`ContactGeometry::separation`] with the wheel's radius `r` at `s` already known (a
+    /// slice's search over theta keeps its s).
+    fn separation_at_radius(
+        &self,
+        pose: &Pose,
+        side: Side,
+        surface: Surface,
+        s: f64,
+        r: f64,
+        theta: f64,
+    ) -> Option<f64> {
+        let sigma = side.sigma();
         let (st, ct) = theta.sin_cos();
         let u = [r * st, sigma * (self.b + s), -r * ct];
         let a = &pose.a;
@@ -473,18 +488,20 @@ impl ContactGeometry {
             });
         }
         let eps = 1e-4;
+        let r = self.setup.wheel_radius + self.wheel.z(s);
+        let g = |th: f64| self.separation_at_radius(pose, side, surface, s, r, th);
         let mut th = theta0;
-        let mut g0 = self.separation(pose, side, surface, s, th)?;
+        let mut g0 = g(th)?;
         for _ in 0..8 {
-            let gp = self.separation(pose, side, surface, s, th + eps)?;
-            let gm = self.separation(pose, side, surface, s, th - eps)?;
+            let gp = g(th + eps)?;
+            let gm = g(th - eps)?;
             let c = (gp - 2.0 * g0 + gm) / (eps * eps);
             if c <= 0.0 {
                 break;
             }
             let step = (-(gp - gm) / (2.0 * eps * c)).clamp(-0.05, 0.05);
             th += step;
-            g0 = self.separation(pose, side, surface, s, th)?;
+            g0 = g(th)?;
             if step.abs() < 1e-10 {
                 break;
             }
@@ -1473,8 +1490,8 @@ pub struct GeometryTable {
 }
 
 impl GeometryTable {
-    /// Builds the table (once, at start; a few seconds for the default grid): the grid's nodes,
-    /// then the nodes of the subdivided cells (type doc).
+    /// Builds the table (once, at start; a few seconds for the default grid, its nodes solved in
+    /// parallel): the grid's nodes, then the nodes of the subdivided cells (type doc).
     pub fn build(
         geometry: &ContactGeometry,
         surface: Surface,
@@ -1490,16 +1507,24 @@ impl GeometryTable {
         let psi_at = |j: usize| {
             grid.psi_min + (grid.psi_max - grid.psi_min) * j as f64 / (grid.npsi - 1) as f64
         };
-        let node = |y: f64, psi: f64| -> Result<[f64; NF], GeometryError> {
-            let c = geometry.solve(y, psi, Roll::Equilibrium, surface)?;
-            Ok(pack(&c, geometry.hertz_factors(&c)))
+        // Every node is solved on its own, on all cores; the nodes keep the order of `at`, and
+        // the first failing node (in that order) is the error: the same table and the same
+        // message as one after the other.
+        let nodes_at = |at: Vec<(f64, usize)>| -> Result<Vec<[f64; NF]>, GeometryError> {
+            at.into_par_iter()
+                .map(|(y, j)| {
+                    let c = geometry.solve(y, psi_at(j), Roll::Equilibrium, surface)?;
+                    Ok(pack(&c, geometry.hertz_factors(&c)))
+                })
+                .collect::<Vec<_>>()
+                .into_iter()
+                .collect()
         };
-        let mut coarse = Vec::with_capacity(grid.ny * grid.npsi);
-        for j in 0..grid.npsi {
-            for i in 0..grid.ny {
-                coarse.push(node(LateralAxis::y_of(&grid, i, 0, 1), psi_at(j))?);
-            }
-        }
+        let coarse = nodes_at(
+            (0..grid.npsi)
+                .flat_map(|j| (0..grid.ny).map(move |i| (LateralAxis::y_of(&grid, i, 0, 1), j)))
+                .collect(),
+        )?;
         let rail = surface == Surface::Rail;
         let div: Vec<usize> = (0..grid.ny - 1)
             .map(|i| {
@@ -1520,13 +1545,20 @@ impl GeometryTable {
             })
             .collect();
         let axis = LateralAxis::new(grid, div);
+        let mut fine = Vec::new();
+        for j in 0..grid.npsi {
+            for i in 0..grid.ny - 1 {
+                for k in 1..axis.div[i] {
+                    fine.push((axis.ys[axis.first[i] + k], j));
+                }
+            }
+        }
+        let mut fine = nodes_at(fine)?.into_iter();
         let mut nodes = Vec::with_capacity(axis.len() * grid.npsi);
         for j in 0..grid.npsi {
             for i in 0..grid.ny - 1 {
                 nodes.push(coarse[j * grid.ny + i]);
-                for k in 1..axis.div[i] {
-                    nodes.push(node(axis.ys[axis.first[i] + k], psi_at(j))?);
-                }
+                nodes.extend(fine.by_ref().take(axis.div[i] - 1));
             }
             nodes.push(coarse[j * grid.ny + grid.ny - 1]);
         }
