@@ -298,27 +298,51 @@ fn track_amplitude(v: f64) -> f64 {
 /// (larger effective conicity, de-crowning, different creep coefficients). Hunting: the 3 mm
 /// initial offset has not decayed: a sustained oscillation of more than 0.1 mm after 3-4 s (a
 /// stable wheelset is below 1 um by then; the S1002/UIC60 limit cycles start at 0.2-0.3 mm).
+///
+/// The critical speed on a 5 m/s grid of 40-110 m/s is found by bisection: the lowest speed of
+/// the grid that hunts, with the grid speed below it measured stable (above the critical speed
+/// a wheelset hunts, below it the offset decays). On the rollers the bracket must lie within
+/// the grid; on the track the wheelset must be stable at the rollers' critical speed.
 #[test]
 fn hunting_starts_at_a_lower_speed_on_rollers_than_on_track() {
     let speeds: Vec<f64> = (8..=22).map(|k| 5.0 * k as f64).collect();
-    let critical = |amp: &dyn Fn(f64) -> f64, name: &str| {
-        for &v in &speeds {
-            let a = amp(v);
-            println!("{name} {v:.0} m/s: amplitude {:.3} mm", a * 1e3);
-            if a > 1.0e-4 {
-                return Some(v);
+    let hunts = |amp: &dyn Fn(f64) -> f64, name: &str, v: f64| {
+        let a = amp(v);
+        println!("{name} {v:.0} m/s: amplitude {:.3} mm", a * 1e3);
+        a > 1.0e-4
+    };
+    // Index of the lowest hunting grid speed, the one below it measured stable (None: the
+    // highest does not hunt; Some(0): the lowest already does).
+    let critical = |amp: &dyn Fn(f64) -> f64, name: &str| -> Option<usize> {
+        let (mut lo, mut hi) = (0, speeds.len() - 1);
+        if !hunts(amp, name, speeds[hi]) {
+            return None;
+        }
+        if hunts(amp, name, speeds[lo]) {
+            return Some(lo);
+        }
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if hunts(amp, name, speeds[mid]) {
+                hi = mid;
+            } else {
+                lo = mid;
             }
         }
-        None
+        Some(hi)
     };
-    let rollers = critical(&rig_amplitude, "rollers");
-    let track = critical(&track_amplitude, "track");
-    println!("critical speed: rollers {rollers:?} m/s, track {track:?} m/s");
-    let rollers = rollers.expect("the wheelset must hunt on the rollers within the sweep");
-    // No hunting on track up to the sweep's end also means: lower on the rollers.
-    if let Some(t) = track {
-        assert!(rollers < t, "rollers {rollers} m/s, track {t} m/s");
-    }
+    let rollers = critical(&rig_amplitude, "rollers")
+        .expect("the wheelset must hunt on the rollers within the sweep");
+    assert!(
+        rollers > 0,
+        "the rollers hunt already at the sweep's lowest speed"
+    );
+    let v_r = speeds[rollers];
+    println!("critical speed on the rollers: {v_r:.0} m/s");
+    assert!(
+        !hunts(&track_amplitude, "track", v_r),
+        "the wheelset hunts on track at the rollers' critical speed {v_r} m/s"
+    );
 }
 
 /// Same inputs, same bits (with seeded sensor noise).
