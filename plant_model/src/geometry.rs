@@ -442,20 +442,53 @@ impl ContactGeometry {
         r: f64,
         theta: f64,
     ) -> Option<f64> {
+        self.separation_over_theta(pose, side, surface, s, r, theta)
+            .map(|g| g[0])
+    }
+
+    /// The separation at (s, theta) with its first and second derivatives in theta,
+    /// `[g, dg/dtheta, d2g/dtheta2]`, the wheel's radius `r` at `s` known. The wheel point
+    /// `u = [r sin(theta), sigma (b + s), -r cos(theta)]` in the wheelset frame, `p = A u`
+    /// in the track frame; the surface below it at the rail's lateral coordinate of p (the
+    /// rail profile's z with its slope and curvature), on the roller the circle of its radius
+    /// there in the plane of p's x.
+    fn separation_over_theta(
+        &self,
+        pose: &Pose,
+        side: Side,
+        surface: Surface,
+        s: f64,
+        r: f64,
+        theta: f64,
+    ) -> Option<[f64; 3]> {
         let sigma = side.sigma();
         let (st, ct) = theta.sin_cos();
         let u = [r * st, sigma * (self.b + s), -r * ct];
+        // du/dtheta and d2u/dtheta2 (the second component does not depend on theta).
+        let (u1, u2) = ([r * ct, r * st], [-r * st, r * ct]);
         let a = &pose.a;
         let px = a[0][0] * u[0] + a[0][1] * u[1];
         let py = pose.y_th + a[1][0] * u[0] + a[1][1] * u[1] + a[1][2] * u[2];
         let pz = a[2][0] * u[0] + a[2][1] * u[1] + a[2][2] * u[2];
+        let d_theta = |d: [f64; 2]| {
+            [
+                a[0][0] * d[0],
+                a[1][0] * d[0] + a[1][2] * d[1],
+                a[2][0] * d[0] + a[2][2] * d[1],
+            ]
+        };
+        let (p1, p2) = (d_theta(u1), d_theta(u2));
         let ur = sigma * py - self.rail_offset;
         if !self.rail.contains(ur) {
             return None;
         }
-        let d = self.rail.z(ur);
-        let zs = match surface {
-            Surface::Rail => -d,
+        let e = self.rail.eval(ur);
+        let d = e.z;
+        // d(theta) through ur(theta): ur' = sigma py', ur'' = sigma py''.
+        let d1 = e.dz * sigma * p1[1];
+        let d2 = e.d2z * p1[1] * p1[1] + e.dz * sigma * p2[1];
+        let (zs, zs1, zs2) = match surface {
+            Surface::Rail => (-d, -d1, -d2),
             Surface::Roller { radius } => {
                 // Axis at z = -(s0 + d_c); radius s0 + d_c - d at this profile point.
                 let top = radius + self.nominal_depth;
@@ -464,13 +497,21 @@ impl ContactGeometry {
                 if q <= 0.0 {
                     return None;
                 }
-                -top + q.sqrt()
+                let sq = q.sqrt();
+                let q1 = -2.0 * sr * d1 - 2.0 * px * p1[0];
+                let q2 = 2.0 * d1 * d1 - 2.0 * sr * d2 - 2.0 * p1[0] * p1[0] - 2.0 * px * p2[0];
+                (
+                    -top + sq,
+                    q1 / (2.0 * sq),
+                    q2 / (2.0 * sq) - q1 * q1 / (4.0 * q * sq),
+                )
             }
         };
-        Some(pz - zs)
+        Some([pz - zs, p1[2] - zs1, p2[2] - zs2])
     }
 
-    /// Minimum of the separation over theta for the slice s (Newton on finite differences).
+    /// Minimum of the separation over theta for the slice s (Newton on the analytic
+    /// derivatives, from `theta0`, the neighbouring slice's).
     fn slice(
         &self,
         pose: &Pose,
@@ -487,21 +528,16 @@ impl ContactGeometry {
                 g,
             });
         }
-        let eps = 1e-4;
         let r = self.setup.wheel_radius + self.wheel.z(s);
-        let g = |th: f64| self.separation_at_radius(pose, side, surface, s, r, th);
         let mut th = theta0;
-        let mut g0 = g(th)?;
+        let mut g = self.separation_over_theta(pose, side, surface, s, r, th)?;
         for _ in 0..8 {
-            let gp = g(th + eps)?;
-            let gm = g(th - eps)?;
-            let c = (gp - 2.0 * g0 + gm) / (eps * eps);
-            if c <= 0.0 {
+            if g[2] <= 0.0 {
                 break;
             }
-            let step = (-(gp - gm) / (2.0 * eps * c)).clamp(-0.05, 0.05);
+            let step = (-g[1] / g[2]).clamp(-0.05, 0.05);
             th += step;
-            g0 = g(th)?;
+            g = self.separation_over_theta(pose, side, surface, s, r, th)?;
             if step.abs() < 1e-10 {
                 break;
             }
@@ -509,7 +545,7 @@ impl ContactGeometry {
         Some(Slice {
             s,
             theta: th,
-            g: g0,
+            g: g[0],
         })
     }
 
@@ -2038,6 +2074,58 @@ pub(crate) mod tests {
     }
 
     const ROLLER1: Surface = Surface::Roller { radius: 1.0 };
+
+    /// The slice search's analytic theta derivatives of the separation are its central
+    /// differences (rail and roller, both sides, a yawed and rolled pose, tread to flange).
+    #[test]
+    fn separation_theta_derivatives_are_its_central_differences() {
+        let g = geometry();
+        let pose = Pose::new(3.0e-3, 0.03, 2.0e-3);
+        let mut checked = 0;
+        for surface in [ROLLER1, Surface::Roller { radius: 0.5 }, Surface::Rail] {
+            for side in [Side::Right, Side::Left] {
+                let lowest = g.minima(&pose, side, surface, true)[0].g;
+                for s in (0..=40).map(|k| -0.04 + 2.0e-3 * k as f64) {
+                    let r = g.setup.wheel_radius + g.wheel.z(s);
+                    for theta in [-0.05, -0.01, 0.0, 0.02] {
+                        let at = |t: f64| g.separation_over_theta(&pose, side, surface, s, r, t);
+                        let fd = |h: f64| match (at(theta), at(theta + h), at(theta - h)) {
+                            (Some(c), Some(p), Some(m)) => Some((
+                                c,
+                                (p[0] - m[0]) / (2.0 * h),
+                                (p[0] - 2.0 * c[0] + m[0]) / (h * h),
+                            )),
+                            _ => None,
+                        };
+                        // h sets the truncation, h^2 g''' / 6 (up to 1e4 on the gauge face,
+                        // where the rail's z is steep), against the rounding, 1e-16 g / h (first
+                        // derivative) and 1e-16 g / h^2 (second), g up to 0.5 m.
+                        let (Some((c, d1, _)), Some((_, _, d2))) = (fd(1.0e-6), fd(1.0e-5)) else {
+                            continue;
+                        };
+                        // Only where the surfaces are within 10 mm (where a slice's search runs).
+                        if c[0] - lowest > 0.01 {
+                            continue;
+                        }
+                        assert!(
+                            (c[1] - d1).abs() < 1e-8 + 1e-6 * c[1].abs(),
+                            "{surface:?} {side:?} s {s} theta {theta}: g' {} fd {d1}",
+                            c[1]
+                        );
+                        assert!(
+                            (c[2] - d2).abs() < 1e-5 * c[2].abs().max(1.0),
+                            "{surface:?} {side:?} s {s} theta {theta}: g'' {} fd {d2}",
+                            c[2]
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+
+        println!("{checked} points checked");
+        assert!(checked >= 100, "only {checked} points within 10 mm");
+    }
 
     /// `lookup_with_slopes` gives `lookup`'s entry (the same bits) and the central differences
     /// of height and roll: equal to them up to rounding inside a cell (the bilinear slopes),
