@@ -428,20 +428,6 @@ impl ContactGeometry {
         theta: f64,
     ) -> Option<f64> {
         let r = self.setup.wheel_radius + self.wheel.z(s);
-        self.separation_at_radius(pose, side, surface, s, r, theta)
-    }
-
-    /// [`ContactGeometry::separation`] with the wheel's radius `r` at `s` already known (a
-    /// slice's search over theta keeps its s).
-    fn separation_at_radius(
-        &self,
-        pose: &Pose,
-        side: Side,
-        surface: Surface,
-        s: f64,
-        r: f64,
-        theta: f64,
-    ) -> Option<f64> {
         self.separation_over_theta(pose, side, surface, s, r, theta)
             .map(|g| g[0])
     }
