@@ -434,10 +434,11 @@ impl ContactGeometry {
 
     /// The separation at (s, theta) with its first and second derivatives in theta,
     /// `[g, dg/dtheta, d2g/dtheta2]`, the wheel's radius `r` at `s` known. The wheel point
-    /// `u = [r sin(theta), sigma (b + s), -r cos(theta)]` in the wheelset frame, `p = A u`
-    /// in the track frame; the surface below it at the rail's lateral coordinate of p (the
-    /// rail profile's z with its slope and curvature), on the roller the circle of its radius
-    /// there in the plane of p's x.
+    /// (3.27), `u = [r sin(theta), sigma (b + s), -r cos(theta)]` in the wheelset frame,
+    /// `p = A u` in the track frame with A of (3.25); the surface below it at the rail's
+    /// lateral coordinate of p (the rail profile's z with its slope and curvature), on the
+    /// roller the circle of its radius there in the plane of p's x. The theta of the minimum
+    /// places the contact along x (on the roller x = +-s beta, beta the shift angle of (3.31)).
     fn separation_over_theta(
         &self,
         pose: &Pose,
@@ -2108,7 +2109,6 @@ pub(crate) mod tests {
                 }
             }
         }
-
         println!("{checked} points checked");
         assert!(checked >= 100, "only {checked} points within 10 mm");
     }
