@@ -223,6 +223,8 @@ fn contact_cases_csv_all_good_exits_0() {
     assert_eq!(objs.len(), 2);
     for v in &objs {
         check_case_object(v);
+        // no model column and no --model: the EKP, whatever the rig file's plants use
+        assert_eq!(v["model"], "ekp", "{v}");
     }
     // Explicit zero creepage: no creep force; explicit creepage is what is reported.
     assert_eq!(num(&objs[0], "fx_n"), 0.0);

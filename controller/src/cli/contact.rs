@@ -6,6 +6,11 @@ use rig_plant::contact::case::{CaseInput, ContactContext};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The normal model of a case that names none: the EKP. `rig contact` is for looking at a
+/// contact as closely as the core can; a plant's model (the rig file's `contact.normal_model`,
+/// Hertz in the shipped rigs for the 1 ms tick) is a choice for speed.
+pub const DEFAULT_MODEL: &str = "ekp";
+
 #[derive(Debug, clap::Args)]
 pub struct ContactArgs {
     /// Rig file (default: the shipped BU300-type rig).
@@ -37,7 +42,8 @@ pub struct ContactArgs {
     /// Roller radius, m (default: the rig file's).
     #[arg(long)]
     pub roller_radius_m: Option<f64>,
-    /// Normal-contact model: hertz, kp or ekp (default: the rig file's).
+    /// Normal-contact model: hertz, kp or ekp (default: ekp, the contact core's most accurate;
+    /// the plants use the rig file's `contact.normal_model`).
     #[arg(long)]
     pub model: Option<String>,
     /// Friction coefficient (default: the rig file's).
@@ -82,15 +88,15 @@ impl ContactArgs {
         num("xi_x", self.xi_x);
         num("xi_y", self.xi_y);
         num("phi_per_m", self.phi_per_m);
-        for (k, s) in [
-            ("side", &self.side),
-            ("surface", &self.surface),
-            ("model", &self.model),
-        ] {
+        for (k, s) in [("side", &self.side), ("surface", &self.surface)] {
             if let Some(s) = s {
                 v.push((k, s.clone()));
             }
         }
+        v.push((
+            "model",
+            self.model.clone().unwrap_or_else(|| DEFAULT_MODEL.into()),
+        ));
         v
     }
 }
