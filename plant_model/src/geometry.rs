@@ -2575,7 +2575,8 @@ pub(crate) mod tests {
     /// the subdivided cells).
     #[test]
     fn sections_table_interpolation_error_off_nodes() {
-        use crate::contact::{MAX_PATCHES, Material, NormalModel, Patch, solve_normal};
+        use crate::contact::normal::{Discretisation, solve_normal_with};
+        use crate::contact::{MAX_PATCHES, Material, NormalModel, Patch};
         let g = geometry();
         let grid = TableGrid::default();
         let table = GeometryTable::build(&g, ROLLER1, grid).expect("table");
@@ -2597,14 +2598,24 @@ pub(crate) mod tests {
         let hy = (grid.y_max - grid.y_min) / (grid.ny - 1) as f64;
         let hp = (grid.psi_max - grid.psi_min) / (grid.npsi - 1) as f64;
         let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
+        // the EKP as the plants run it, without the elastic refinement (which `rig contact`
+        // runs on directly solved sections, not on the table's)
         let mut solve = |model, s: &LocalSections| {
-            solve_normal(model, s, 80e3, &Material::STEEL, &mut buf)
-                .ok()
-                .map(|n| {
-                    let area: f64 = buf[..n].iter().map(|p| p.area).sum();
-                    let p_max = buf[..n].iter().map(|p| p.p_max).fold(0.0, f64::max);
-                    (n, area, p_max)
-                })
+            solve_normal_with(
+                model,
+                s,
+                80e3,
+                &Material::STEEL,
+                Discretisation::Full,
+                None,
+                &mut buf,
+            )
+            .ok()
+            .map(|n| {
+                let area: f64 = buf[..n].iter().map(|p| p.area).sum();
+                let p_max = buf[..n].iter().map(|p| p.p_max).fold(0.0, f64::max);
+                (n, area, p_max)
+            })
         };
         let rel = |a: f64, b: f64| (a / b - 1.0).abs();
         // [table, old path]: largest f error; relative errors of EKP area, EKP p_max, Hertz

@@ -16,6 +16,7 @@
 //! `table_3_3_roller_0_5_m_longitudinal_creepage_known_gap`).
 
 use rig_plant::contact::case::{CaseInput, ContactContext, ContactReport};
+use rig_plant::contact::normal::Discretisation;
 use rig_plant::kalker;
 use std::sync::OnceLock;
 
@@ -27,17 +28,36 @@ fn ctx() -> &'static ContactContext {
     })
 }
 
+/// The chain with the EKP as the thesis (50 x 50, no elastic refinement): what Tables 3.3
+/// and 3.4 were computed with.
+fn thesis_ctx() -> &'static ContactContext {
+    static CTX: OnceLock<ContactContext> = OnceLock::new();
+    CTX.get_or_init(|| {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+        let mut c = ContactContext::from_rig(&rig).expect("shipped rig's contact core");
+        c.discretisation = Discretisation::Full;
+        c
+    })
+}
+
 /// One case of the chain from named fields (the CLI's names).
 fn run(fields: &[(&str, &str)]) -> ContactReport {
+    run_on(ctx(), fields)
+}
+
+fn run_on(c: &ContactContext, fields: &[(&str, &str)]) -> ContactReport {
     let input = CaseInput::from_named(fields.iter().copied())
         .unwrap_or_else(|p| panic!("case {fields:?}: {p:?}"));
-    ctx()
-        .evaluate(&input)
+    c.evaluate(&input)
         .unwrap_or_else(|e| panic!("case {fields:?}: {e}"))
 }
 
 /// The Section 3.7 conditions: 80 kN, mu 0.35, 72 km/h, psi = 0, normal model `model`.
 fn sec37(model: &str, dy_mm: &str, surface: Surface3) -> ContactReport {
+    sec37_on(ctx(), model, dy_mm, surface)
+}
+
+fn sec37_on(c: &ContactContext, model: &str, dy_mm: &str, surface: Surface3) -> ContactReport {
     let mut f: Vec<(&str, &str)> = vec![
         ("side", "right"),
         ("dy_mm", dy_mm),
@@ -52,7 +72,7 @@ fn sec37(model: &str, dy_mm: &str, surface: Surface3) -> ContactReport {
         Surface3::Roller1 => f.extend([("surface", "roller"), ("roller_radius_m", "1.0")]),
         Surface3::Roller05 => f.extend([("surface", "roller"), ("roller_radius_m", "0.5")]),
     }
-    run(&f)
+    run_on(c, &f)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -309,10 +329,17 @@ fn table_3_3_dy_0() {
 /// times the rail's power (thesis: 2.7 and 1.8 times). p_max rises as the area falls (the text
 /// of section 3.7). Case 2: Fx positive and rising (16.46 < 17.03 < 17.87 kN) and Fy changing
 /// by less than 10 % (the thesis: "limited", at most 4.4 %).
+///
+/// Run on the thesis' EKP ([`thesis_ctx`]). The default EKP, with its elastic refinement,
+/// follows the exact half-space solution instead, whose reductions at dy = 3 mm are 8 % and
+/// 14 % (`tests/halfspace.rs`, `roller_area_reductions_follow_the_exact_solution`).
 fn table_3_4_trends(model: &str, case: usize) {
     let printed_area = [[183.0, 158.0, 142.0], [94.0, 84.0, 78.0]];
     let dy = ["0", "3"][case];
-    let reps: Vec<ContactReport> = SURFACES.iter().map(|&s| sec37(model, dy, s)).collect();
+    let reps: Vec<ContactReport> = SURFACES
+        .iter()
+        .map(|&s| sec37_on(thesis_ctx(), model, dy, s))
+        .collect();
     for (k, r) in reps.iter().enumerate() {
         eprintln!(
             "Table 3.4 {model} case {} {:?}: area {:.2} mm^2 (ratio {:.4}; printed {:.4}) p_max {:.0} \
@@ -477,6 +504,9 @@ fn fore_aft_asymmetry(r: &ContactReport) -> f64 {
 /// lean with psi, so leading and trailing edges differ); at psi = 0 it is exactly symmetric.
 /// The asymmetry grows with |psi|, and the patch at -psi is the fore-aft mirror of the one at
 /// +psi (x -> -x turns psi into -psi; the normal problem does not know the rolling direction).
+/// On the thesis' EKP, where the mirror holds to rounding (the elastic refinement keeps it to
+/// its edge search's resolution: `contact::normal`'s
+/// `yaw_makes_the_ekp_patch_asymmetric_and_its_mirror_mirrors_it`).
 #[test]
 fn yaw_makes_the_ekp_patch_fore_aft_asymmetric_only_when_nonzero() {
     for surface in ["rail", "roller"] {
@@ -492,7 +522,7 @@ fn yaw_makes_the_ekp_patch_fore_aft_asymmetric_only_when_nonzero() {
                 if surface == "roller" {
                     f.push(("roller_radius_m", "0.5"));
                 }
-                run(&f)
+                run_on(thesis_ctx(), &f)
             };
             let zero = fore_aft_asymmetry(&at("0"));
             let small = fore_aft_asymmetry(&at("10"));

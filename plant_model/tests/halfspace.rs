@@ -725,3 +725,42 @@ fn table_3_2_set_against_exact() {
         assert_rig_contact_is_the_ekp(&rows);
     }
 }
+
+/// The rollers' smaller patch (Table 3.4, section 3.7) on the exact half-space: at dy = 3 mm,
+/// 80 kN, zero yaw and roll, the exact area falls by 7.9 % on the 1.0 m roller and 13.6 % on
+/// the 0.5 m one (measured), less than the thesis' EKP gives (10.7 % and 17.9 % here; its
+/// Table 3.4 prints 10.6 % and 17.0 %). The EKP with its elastic refinement follows the exact
+/// solution: each reduction within 3 points of it (measured 7.0 % and 11.3 %), the areas within
+/// 3 %.
+#[test]
+fn roller_area_reductions_follow_the_exact_solution() {
+    let opts = ExactOptions::default();
+    let mut exact = [0.0; 3];
+    let mut refined = [0.0; 3];
+    for (k, surface) in [Surface::Rail, ROLLER, Surface::Roller { radius: 0.5 }]
+        .into_iter()
+        .enumerate()
+    {
+        let (s, _) = case_sections(3.0e-3, 0.0, surface);
+        exact[k] = solve_sections(&s, 80e3, &STEEL, &opts)
+            .expect("exact")
+            .expect("contact")
+            .area;
+        refined[k] = model(Column::Model(NormalModel::Ekp), &s, 80e3).0;
+        assert!(
+            (refined[k] / exact[k] - 1.0).abs() < 0.03,
+            "{surface:?}: {} vs {}",
+            refined[k],
+            exact[k]
+        );
+    }
+    for k in 1..3 {
+        let (e, r) = (1.0 - exact[k] / exact[0], 1.0 - refined[k] / refined[0]);
+        eprintln!(
+            "roller {k}: reduction exact {:.1} %, refined EKP {:.1} %",
+            100.0 * e,
+            100.0 * r
+        );
+        assert!(e > 0.0 && r > 0.0 && (e - r).abs() < 0.03, "{e} {r}");
+    }
+}

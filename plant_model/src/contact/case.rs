@@ -7,9 +7,8 @@
 //! patch's own frame (x rolling, y outwards from the track centre, origin at the geometric
 //! contact point).
 
-use super::{
-    ContactError, LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface, solve_normal,
-};
+use super::normal::{Discretisation, solve_normal_with};
+use super::{ContactError, LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{ContactGeometry, GeometryError, Roll, Side, WheelsetContact};
 use crate::kinematics::{ContactKinematics, Creepage, KinematicsError, WheelsetMotion, creepages};
@@ -42,6 +41,9 @@ pub struct ContactContext {
     pub material: Material,
     pub mu: f64,
     pub model: NormalModel,
+    /// Discretisation of the KP-family patches (default [`Discretisation::Analysis`]: the EKP
+    /// with its elastic refinement; [`Discretisation::Full`] is the EKP as the thesis).
+    pub discretisation: Discretisation,
     /// Nominal wheel and roller radii r0, s0, m.
     pub r0: f64,
     pub s0: f64,
@@ -212,6 +214,7 @@ impl ContactContext {
             material: crate::setup::material(rig),
             mu: rig.config.contact.friction_coefficient,
             model: crate::setup::normal_model(rig),
+            discretisation: Discretisation::Analysis,
             r0: rig.config.geometry.wheel_radius_m,
             s0: rig.config.geometry.roller_radius_m,
         })
@@ -268,7 +271,15 @@ impl ContactContext {
             contact.surface,
         );
         let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
-        let k = solve_normal(model, &merged, normal_force, &self.material, &mut buf)?;
+        let k = solve_normal_with(
+            model,
+            &merged,
+            normal_force,
+            &self.material,
+            self.discretisation,
+            None,
+            &mut buf,
+        )?;
         for p in buf.into_iter().take(k.min(out.patches.len())) {
             out.patches[out.n] = p;
             out.n += 1;
@@ -309,7 +320,15 @@ impl ContactContext {
                         n_i: f64,
                         buf: &mut [Patch; MAX_PATCHES]|
          -> Result<(f64, usize), CaseError> {
-            let k = solve_normal(model, &sections[i], n_i, &self.material, buf)?;
+            let k = solve_normal_with(
+                model,
+                &sections[i],
+                n_i,
+                &self.material,
+                self.discretisation,
+                None,
+                buf,
+            )?;
             let pen = if k == 0 { 0.0 } else { buf[0].penetration };
             let p = &wc.points[i];
             Ok((
@@ -318,7 +337,15 @@ impl ContactContext {
             ))
         };
         if wc.n_points < 2 {
-            let k = solve_normal(model, &sections[0], normal_force, &self.material, &mut buf)?;
+            let k = solve_normal_with(
+                model,
+                &sections[0],
+                normal_force,
+                &self.material,
+                self.discretisation,
+                None,
+                &mut buf,
+            )?;
             push(0, k, &buf, &mut out);
             return Ok(out);
         }
@@ -326,7 +353,15 @@ impl ContactContext {
         let (dz_all, k_all) = approach(0, normal_force, &mut buf)?;
         let (dz_second, _) = approach(1, 0.0, &mut buf.clone())?;
         if dz_all <= dz_second {
-            let k = solve_normal(model, &sections[0], normal_force, &self.material, &mut buf)?;
+            let k = solve_normal_with(
+                model,
+                &sections[0],
+                normal_force,
+                &self.material,
+                self.discretisation,
+                None,
+                &mut buf,
+            )?;
             debug_assert_eq!(k, k_all);
             push(0, k, &buf, &mut out);
             return Ok(out);
@@ -334,7 +369,15 @@ impl ContactContext {
         let (dz_first0, _) = approach(0, 0.0, &mut buf.clone())?;
         let (dz_other_all, _) = approach(1, normal_force, &mut buf.clone())?;
         if dz_other_all <= dz_first0 {
-            let k = solve_normal(model, &sections[1], normal_force, &self.material, &mut buf)?;
+            let k = solve_normal_with(
+                model,
+                &sections[1],
+                normal_force,
+                &self.material,
+                self.discretisation,
+                None,
+                &mut buf,
+            )?;
             push(1, k, &buf, &mut out);
             return Ok(out);
         }
@@ -356,7 +399,15 @@ impl ContactContext {
         }
         let f = 0.5 * (lo + hi);
         for (i, n_i) in [(0, (1.0 - f) * normal_force), (1, f * normal_force)] {
-            let k = solve_normal(model, &sections[i], n_i, &self.material, &mut buf)?;
+            let k = solve_normal_with(
+                model,
+                &sections[i],
+                n_i,
+                &self.material,
+                self.discretisation,
+                None,
+                &mut buf,
+            )?;
             push(i, k, &buf, &mut out);
         }
         Ok(out)

@@ -19,7 +19,7 @@
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
     ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
-    radius_at, search_penetration,
+    kp_p0, radius_at, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -455,35 +455,57 @@ impl Yawed {
 }
 
 /// How the interpenetration of a patch follows from the gap: `g = delta0 - f` ((3.2), Steps 1
-/// and 2 with epsilon = 0.5) or `g = scale (delta - f)` ((3.16), Step 3, scale = 0.5 delta /
-/// max U).
+/// and 2 with epsilon = 0.5), `g = scale (delta - f)` ((3.16), Step 3, scale = 0.5 delta /
+/// max U), or, for the elastic refinement's lateral extent ([`refine`]), the KP's g at the
+/// reference point falling linearly in f to 0 at each side's edge,
+/// `g = g_ref (f_edge - f) / (f_edge - f_ref)` (the KP's own g where the edges lie at delta0).
 #[derive(Clone, Copy)]
 enum GMode {
-    Shift { delta0: f64 },
-    Scaled { delta: f64, scale: f64 },
+    Shift {
+        delta0: f64,
+    },
+    Scaled {
+        delta: f64,
+        scale: f64,
+    },
+    Edges {
+        y_ref: f64,
+        f_ref: f64,
+        g_ref: f64,
+        f_left: f64,
+        f_right: f64,
+    },
 }
 
 impl GMode {
     #[inline]
-    fn g(&self, f: f64) -> f64 {
-        match *self {
-            GMode::Shift { delta0 } => (delta0 - f).max(0.0),
-            GMode::Scaled { delta, scale } => (scale * (delta - f)).max(0.0),
-        }
+    fn g(&self, f: f64, y: f64) -> f64 {
+        self.g_signed(f, y).max(0.0)
     }
     /// The right side of (3.10) without the clamp at 0 (negative where a yawed strip reaches
     /// the interpenetration region only off its lateral section, [`Yawed::strip_floor`]).
     #[inline]
-    fn g_signed(&self, f: f64) -> f64 {
+    fn g_signed(&self, f: f64, y: f64) -> f64 {
         match *self {
             GMode::Shift { delta0 } => delta0 - f,
             GMode::Scaled { delta, scale } => scale * (delta - f),
+            GMode::Edges {
+                y_ref,
+                f_ref,
+                g_ref,
+                f_left,
+                f_right,
+            } => {
+                let edge = if y < y_ref { f_left } else { f_right };
+                g_ref * (edge - f) / (edge - f_ref)
+            }
         }
     }
-    /// d g / d f.
+    /// d g / d f (for [`GMode::Edges`] that of the KP, whose compressed curvature (3.17) it
+    /// keeps).
     fn dg(&self) -> f64 {
         match *self {
-            GMode::Shift { .. } => -1.0,
+            GMode::Shift { .. } | GMode::Edges { .. } => -1.0,
             GMode::Scaled { scale, .. } => -scale,
         }
     }
@@ -633,16 +655,16 @@ fn ekp_strips(
     let mut xc = [0.0; STRIPS];
     for i in 0..n {
         let fi = f.value(set.y[i]);
-        g[i] = mode.g(fi);
-        let (xt, xl) = y.strip_ends(set.y[i], mode.g_signed(fi));
+        g[i] = mode.g(fi, set.y[i]);
+        let (xt, xl) = y.strip_ends(set.y[i], mode.g_signed(fi, set.y[i]));
         set.x_trail[i] = xt;
         set.x_lead[i] = xl;
         h[i] = 0.5 * (xl - xt);
         xc[i] = 0.5 * (xl + xt);
     }
     let f_ref = f.value(iv.y_ref);
-    let g_ref = mode.g(f_ref);
-    let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, mode.g_signed(f_ref));
+    let g_ref = mode.g(f_ref, iv.y_ref);
+    let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, mode.g_signed(f_ref, iv.y_ref));
     let h_ref = 0.5 * (xl_ref - xt_ref);
     set.x_ref = 0.5 * (xl_ref + xt_ref);
     set.y_ref = iv.y_ref;
@@ -811,6 +833,18 @@ fn force_at(
                     &mut sets[c],
                 );
             }
+            if res.elastic && *count > 0 {
+                return Ok(refine(
+                    yawed,
+                    material,
+                    delta,
+                    res,
+                    crest,
+                    &mut ivs[..*count],
+                    &mut sets[..*count],
+                    p0,
+                ));
+            }
         }
         WidthCase::Corrected(iv, mode) => {
             *count = 1;
@@ -821,7 +855,260 @@ fn force_at(
     Ok(sets_force(&sets[..*count], material, p0))
 }
 
-/// The EKP model ([`STRIPS`] strips).
+/// Passes of the elastic refinement's lateral extent ([`refine`]).
+const ELASTIC_PASSES: usize = 3;
+/// Fraction of the change of an edge taken by the passes after the first ([`refine`]).
+const EDGE_RELAXATION: f64 = 0.5;
+/// Step of the march for an edge, of the patch's width.
+const EDGE_STEP: f64 = 0.04;
+/// Steps of the march for an edge at most, and bisections of its bracket.
+const EDGE_MARCH: usize = 60;
+const EDGE_BISECTIONS: usize = 8;
+
+/// The elastic refinement of the KP-shaped patches of one window ([`Resolution::elastic`]),
+/// after the KP strips and their p0 at the approach `delta`. Returns the force.
+///
+/// The KP family ends a patch where the separation f reaches epsilon delta, which assumes that
+/// the bodies' displacement at the edge is `(1 - epsilon) delta`. Where f is flat (the
+/// conformal tread of S1002 on UIC60, whose contact runs out over the shoulder of the
+/// separation) or the patch is far from round, the half-space gives the edge elsewhere: the
+/// contact condition `f + u = delta` with `u` the displacement of the patch's pressure
+/// (Boussinesq, both bodies: `u = 2 (1 - nu^2) / (pi E) int p / r dA`, section 3.4.2).
+///
+/// * **Lateral extent.** Each side's edge is where `phi(y) = delta - f_width(y) - u(x_c, y)`
+///   changes sign along the line of the edge strip's centre x_c, found by a march of
+///   [`EDGE_STEP`] of the width and [`EDGE_BISECTIONS`] bisections, within the window's share
+///   of the patch (halfway to a neighbour) and where `f_width < delta`. First pass: u of the
+///   KP pressure, the edges only moved outwards (inside the KP patch its pressure is not the
+///   contact's and phi there is noise); then [`ELASTIC_PASSES`] - 1 passes on the collocated
+///   pressure, each edge moved by [`EDGE_RELAXATION`] of its change (the passes alternate
+///   about the edge otherwise). The strips on the new extent take [`GMode::Edges`].
+/// * **Pressure.** Each strip keeps its semi-elliptic shape along x; its peak P_i is set so
+///   that the displacement at its centre is the interpenetration there,
+///   `u(x_i, y_i) = delta - f_width(y_i)`, with P >= 0 (an active set: strips whose P comes
+///   out negative carry nothing, as the exact solution's complementarity). Separate patches
+///   of the window press on each other through the same system.
+///
+/// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`):
+/// R^2 of area / p_max 0.98 / 0.98 on the rail and 0.97 / 0.99 on the 1.0 m roller, where
+/// the thesis' EKP gives 0.92 / 0.82 and 0.92 / 0.83. On a Hertzian ellipse it returns
+/// Hertz's semi-axes (`tests::elastic_refinement_reaches_hertz_on_an_ellipse`).
+#[allow(clippy::too_many_arguments)]
+fn refine(
+    yawed: &mut Yawed,
+    material: &Material,
+    delta: f64,
+    res: Resolution,
+    crest: CrestPressure,
+    ivs: &mut [Interval],
+    sets: &mut [StripSet],
+    p0: &mut [f64; MAX_PATCHES],
+) -> f64 {
+    let n_patches = ivs.len();
+    yawed.reach(delta);
+    let kappa = 1.0 / kp_p0(material, 1.0, 1.0);
+    let (y_lo, y_hi) = (yawed.f_width.y[0], yawed.f_width.y[SECTION_SAMPLES - 1]);
+    let kp: Vec<Interval> = ivs.to_vec();
+    let mut force = sets_force(sets, material, p0);
+    for pass in 0..ELASTIC_PASSES {
+        if pass > 0 {
+            match collocate(yawed, material, delta, sets, p0) {
+                Some(f) => force = f,
+                None => return force,
+            }
+        }
+        let mut edges = vec![(0.0, 0.0); n_patches];
+        for c in 0..n_patches {
+            let iv = ivs[c];
+            let set = &sets[c];
+            let last = set.n - 1;
+            let x_left = 0.5 * (set.x_lead[0] + set.x_trail[0]);
+            let x_right = 0.5 * (set.x_lead[last] + set.x_trail[last]);
+            let lo = if c > 0 {
+                0.5 * (kp[c - 1].yb + kp[c].ya)
+            } else {
+                y_lo
+            };
+            let hi = if c + 1 < n_patches {
+                0.5 * (kp[c].yb + kp[c + 1].ya)
+            } else {
+                y_hi
+            };
+            let phi = |x: f64, y: f64| {
+                let u: f64 = (0..n_patches)
+                    .filter(|&d| p0[d] > 0.0)
+                    .map(|d| p0[d] * sets[d].displacement_integral_at(x, y))
+                    .sum();
+                delta - yawed.f_width.value(y) - kappa * u
+            };
+            let step = EDGE_STEP * (iv.yb - iv.ya);
+            let edge = |from: f64, dir: f64, x: f64, limit: f64| -> f64 {
+                let (mut inside, mut outside) = (from, from);
+                if phi(x, from) > 0.0 {
+                    let mut k = 0;
+                    loop {
+                        let t = inside + dir * step;
+                        if (t - limit) * dir >= 0.0
+                            || yawed.f_width.value(t) >= delta
+                            || k == EDGE_MARCH
+                        {
+                            return inside;
+                        }
+                        if phi(x, t) > 0.0 {
+                            inside = t;
+                        } else {
+                            outside = t;
+                            break;
+                        }
+                        k += 1;
+                    }
+                } else {
+                    if pass == 0 {
+                        return from;
+                    }
+                    let mut k = 0;
+                    loop {
+                        let t = outside - dir * step;
+                        if (t - iv.y_ref) * dir <= 0.0 || k == EDGE_MARCH {
+                            return outside;
+                        }
+                        if phi(x, t) > 0.0 {
+                            inside = t;
+                            break;
+                        }
+                        outside = t;
+                        k += 1;
+                    }
+                }
+                for _ in 0..EDGE_BISECTIONS {
+                    let mid = 0.5 * (inside + outside);
+                    if phi(x, mid) > 0.0 {
+                        inside = mid;
+                    } else {
+                        outside = mid;
+                    }
+                }
+                0.5 * (inside + outside)
+            };
+            let relax = if pass == 0 { 1.0 } else { EDGE_RELAXATION };
+            let ya = edge(iv.ya, -1.0, x_left, lo);
+            let yb = edge(iv.yb, 1.0, x_right, hi);
+            edges[c] = (iv.ya + relax * (ya - iv.ya), iv.yb + relax * (yb - iv.yb));
+        }
+        for c in 0..n_patches {
+            let (ya, yb) = edges[c];
+            let iv = Interval { ya, yb, ..ivs[c] };
+            let g_ref = EPSILON * delta - iv.f_ref;
+            let (f_left, f_right) = (yawed.f_width.value(ya), yawed.f_width.value(yb));
+            if !(g_ref > 0.0
+                && f_left > iv.f_ref
+                && f_right > iv.f_ref
+                && ya < iv.y_ref
+                && iv.y_ref < yb)
+            {
+                continue;
+            }
+            ivs[c] = iv;
+            let mode = GMode::Edges {
+                y_ref: iv.y_ref,
+                f_ref: iv.f_ref,
+                g_ref,
+                f_left,
+                f_right,
+            };
+            ekp_strips(yawed, &iv, mode, delta, res, crest, &mut sets[c]);
+        }
+    }
+    collocate(yawed, material, delta, sets, p0).unwrap_or_else(|| sets_force(sets, material, p0))
+}
+
+/// The strips' pressure by collocation ([`refine`]): strip i's peak P_i >= 0 so that the
+/// displacement at its centre is `delta - f_width(y_i)`; the amplitudes written back with
+/// p0 = 1 for a patch that carries load, 0 for one that does not, a strip that carries
+/// nothing emptied. Returns the force, `None` where the system is singular.
+fn collocate(
+    yawed: &Yawed,
+    material: &Material,
+    delta: f64,
+    sets: &mut [StripSet],
+    p0: &mut [f64; MAX_PATCHES],
+) -> Option<f64> {
+    use nalgebra::{DMatrix, DVector};
+    let kappa = 1.0 / kp_p0(material, 1.0, 1.0);
+    let strips: Vec<(usize, usize)> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(c, set)| {
+            (0..set.n)
+                .filter(move |&i| set.x_lead[i] > set.x_trail[i])
+                .map(move |i| (c, i))
+        })
+        .collect();
+    let n = strips.len();
+    if n == 0 {
+        return None;
+    }
+    let centre =
+        |&(c, i): &(usize, usize)| (0.5 * (sets[c].x_lead[i] + sets[c].x_trail[i]), sets[c].y[i]);
+    let points: Vec<(f64, f64)> = strips.iter().map(centre).collect();
+    let a = DMatrix::from_fn(n, n, |r, k| {
+        let (c, i) = strips[k];
+        kappa * sets[c].strip_integral_at(i, points[r].0, points[r].1)
+    });
+    let b = DVector::from_iterator(
+        n,
+        points.iter().map(|&(_, y)| delta - yawed.f_width.value(y)),
+    );
+    // active set: strips without interpenetration at their centre, then those whose peak comes
+    // out negative, carry nothing
+    let mut active: Vec<bool> = b.iter().map(|&v| v > 0.0).collect();
+    let mut peak = DVector::<f64>::zeros(n);
+    for _ in 0..n {
+        let on: Vec<usize> = (0..n).filter(|&k| active[k]).collect();
+        if on.is_empty() {
+            return None;
+        }
+        let sub = DMatrix::from_fn(on.len(), on.len(), |r, k| a[(on[r], on[k])]);
+        let rhs = DVector::from_fn(on.len(), |r, _| b[on[r]]);
+        let sol = sub.lu().solve(&rhs)?;
+        peak.fill(0.0);
+        let mut negative = false;
+        for (r, &k) in on.iter().enumerate() {
+            peak[k] = sol[r];
+            if sol[r] < 0.0 {
+                active[k] = false;
+                negative = true;
+            }
+        }
+        if !negative {
+            break;
+        }
+    }
+    if peak.iter().any(|p| !p.is_finite()) {
+        return None;
+    }
+    for (k, &(c, i)) in strips.iter().enumerate() {
+        let set = &mut sets[c];
+        let half = 0.5 * (set.x_lead[i] - set.x_trail[i]);
+        if peak[k] > 0.0 {
+            set.amp[i] = peak[k] / half;
+        } else {
+            set.amp[i] = 0.0;
+            let xc = 0.5 * (set.x_lead[i] + set.x_trail[i]);
+            set.x_lead[i] = xc;
+            set.x_trail[i] = xc;
+        }
+    }
+    let mut force = 0.0;
+    for (c, set) in sets.iter().enumerate() {
+        let carried = set.integrals().0;
+        p0[c] = if carried > 0.0 { 1.0 } else { 0.0 };
+        force += carried;
+    }
+    Some(force)
+}
+
+/// The EKP model ([`STRIPS`] strips, with the elastic refinement: [`Resolution::ANALYSIS`]).
 pub fn solve(
     sections: &LocalSections,
     normal_force: f64,
@@ -832,7 +1119,7 @@ pub fn solve(
         sections,
         normal_force,
         material,
-        Resolution::FULL,
+        Resolution::ANALYSIS,
         None,
         out,
     )

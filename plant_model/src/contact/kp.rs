@@ -369,7 +369,14 @@ mod tests {
                 }) as fn(&LocalSections, f64, &mut [Patch; MAX_PATCHES]) -> _,
             ),
             ("EKP", |s, f, out| {
-                super::super::ekp::solve(s, f, &Material::STEEL, out)
+                super::super::ekp::solve_with_resolution(
+                    s,
+                    f,
+                    &Material::STEEL,
+                    Resolution::FULL,
+                    None,
+                    out,
+                )
             }),
         ] {
             let mut out = std::array::from_fn(|_| Patch::empty());

@@ -153,9 +153,11 @@ pub fn solve_normal(
 /// analytic).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Discretisation {
-    /// [`STRIPS`] x [`ELEMENTS`] (50 x 50) per patch, as the thesis: the default, and what
-    /// `rig contact` uses.
+    /// [`Discretisation::Full`] with the EKP's elastic refinement ([`Resolution::elastic`]):
+    /// the default, and what `rig contact` uses. Allocates; not for the real-time plant.
     #[default]
+    Analysis,
+    /// [`STRIPS`] x [`ELEMENTS`] (50 x 50) per patch, the EKP as the thesis.
     Full,
     /// [`REALTIME_STRIPS`] strips of [`REALTIME_ELEMENTS`] elements per patch and the normal
     /// force to [`REALTIME_FORCE_TOL`], for the real-time plant, which evaluates both wheels
@@ -183,20 +185,31 @@ pub struct Resolution {
     pub strips: usize,
     pub elements: usize,
     pub force_tol: f64,
+    /// The EKP's elastic refinement of a patch that the KP rules shape (`ekp::refine`): its
+    /// lateral extent from the contact condition on the half-space and the strips' pressure
+    /// by collocation. Allocates (a dense solve over the strips).
+    pub elastic: bool,
 }
 
 impl Resolution {
+    /// [`Discretisation::Analysis`]: [`Resolution::FULL`] with the elastic refinement.
+    pub const ANALYSIS: Resolution = Resolution {
+        elastic: true,
+        ..Resolution::FULL
+    };
     /// [`Discretisation::Full`]: 50 x 50, force to [`FORCE_TOL`].
     pub const FULL: Resolution = Resolution {
         strips: STRIPS,
         elements: ELEMENTS,
         force_tol: FORCE_TOL,
+        elastic: false,
     };
     /// [`Discretisation::RealTime`].
     pub const REALTIME: Resolution = Resolution {
         strips: REALTIME_STRIPS,
         elements: REALTIME_ELEMENTS,
         force_tol: REALTIME_FORCE_TOL,
+        elastic: false,
     };
 }
 
@@ -210,6 +223,7 @@ impl Discretisation {
     /// The resolution of its KP and EKP solves.
     pub fn resolution(self) -> Resolution {
         match self {
+            Discretisation::Analysis => Resolution::ANALYSIS,
             Discretisation::Full => Resolution::FULL,
             Discretisation::RealTime => Resolution::REALTIME,
         }
@@ -218,7 +232,7 @@ impl Discretisation {
     /// Strips and elements per strip of the Hertzian ellipse handed to FASTSIM.
     pub fn hertz_grid(self) -> (usize, usize) {
         match self {
-            Discretisation::Full => (STRIPS, ELEMENTS),
+            Discretisation::Analysis | Discretisation::Full => (STRIPS, ELEMENTS),
             Discretisation::RealTime => REALTIME_HERTZ_GRID,
         }
     }
@@ -623,6 +637,47 @@ impl StripSet {
             }
         }
         (i_n, i_d)
+    }
+
+    /// The 1/r integral about (x, y) of strip i's semi-elliptic pressure of peak 1,
+    /// `sqrt(1 - t^2)` over `x = x_c + t l/2`: the element sum, an element within 1.5 strip
+    /// widths and 2.5 element lengths of the point by the exact integral of 1/r over its
+    /// rectangle (so (x, y) may lie on the strip), any other by its centre.
+    pub fn strip_integral_at(&self, i: usize, x: f64, y: f64) -> f64 {
+        let len = self.x_lead[i] - self.x_trail[i];
+        if len <= 0.0 {
+            return 0.0;
+        }
+        let m = self.m;
+        let (shape, _) = element_shape(m);
+        let dx = len / m as f64;
+        let dy = self.dy;
+        let ry = self.y[i] - y;
+        let near_y = ry.abs() < 1.5 * dy;
+        let mut sum = 0.0;
+        for (j, sh) in shape.iter().enumerate().take(m) {
+            let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - x;
+            let w = if near_y && rx.abs() < 2.5 * dx {
+                rect_inverse_r(rx - 0.5 * dx, rx + 0.5 * dx, ry - 0.5 * dy, ry + 0.5 * dy)
+            } else {
+                dx * dy / (rx * rx + ry * ry).sqrt()
+            };
+            sum += sh * w;
+        }
+        // element_shape is sqrt(t (m - t)) = (m / 2) sqrt(1 - tau^2)
+        sum * 2.0 / m as f64
+    }
+
+    /// The 1/r integral of the unit pressure about any point (x, y): strip i's pressure peaks
+    /// at `amp[i] l_i / 2` ([`StripSet::strip_integral_at`]).
+    pub fn displacement_integral_at(&self, x: f64, y: f64) -> f64 {
+        (0..self.n)
+            .filter(|&i| self.amp[i] > 0.0)
+            .map(|i| {
+                let half = 0.5 * (self.x_lead[i] - self.x_trail[i]);
+                self.amp[i] * half * self.strip_integral_at(i, x, y)
+            })
+            .sum()
     }
 
     /// The integral of the unit pressure weighted by 1/r about the point (x, y) of another
@@ -1483,17 +1538,33 @@ pub(crate) mod tests {
     /// KP at epsilon on Hertzian sections: the interpenetration ellipse at epsilon delta with
     /// the pressure (3.11) is self-similar in epsilon, so for a given N its area scales as
     /// epsilon^(2/3) and p_max as epsilon^(-2/3); epsilon = 0.5 reproduces Hertz exactly on a
-    /// circular contact (a^2 = R delta).
+    /// circular contact (a^2 = R delta). The EKP with its elastic refinement (the default)
+    /// keeps Hertz on the circle (measured -0.10 % / +0.06 %); on the ellipse elongated along
+    /// x it moves the KP patch's lateral edges to the contact condition but keeps the KP's
+    /// strip lengths, which are short there: -1.82 % area, +2.71 % p_max (the thesis' EKP
+    /// +0.85 % / -0.91 %).
     #[test]
     fn kp_and_ekp_approach_hertz_on_quadratic_sections() {
         let scale = (EPS_KP / 0.5_f64).powf(2.0 / 3.0);
         // circular (A = B) and elliptic (a/b = 1.58) Hertzian sections
-        for (s, tol_ekp) in [
-            (quadratic(1.0e9, R_W, Surface::Rail, 0.0), 0.005),
-            (quadratic(1.0, 0.3, Surface::Rail, 0.0), 0.02),
+        for (s, tol_ekp, tol_refined) in [
+            (quadratic(1.0e9, R_W, Surface::Rail, 0.0), 0.005, 0.002),
+            (quadratic(1.0, 0.3, Surface::Rail, 0.0), 0.02, 0.03),
         ] {
             let (h, _) = solve(NormalModel::Hertz, &s, N);
-            let (e, _) = solve(NormalModel::Ekp, &s, N);
+            let (e, _) = solve_thesis_ekp(&s, N);
+            let (r, _) = solve(NormalModel::Ekp, &s, N);
+            let (ra, rp) = (r[0].area / h[0].area - 1.0, r[0].p_max / h[0].p_max - 1.0);
+            println!(
+                "a/b {:.3}: refined EKP area {:+.2} % p_max {:+.2} %",
+                h[0].a / h[0].b,
+                100.0 * ra,
+                100.0 * rp
+            );
+            assert!(
+                ra.abs() < tol_refined && rp.abs() < tol_refined,
+                "refined {ra} {rp}"
+            );
             let (k, _) = solve(NormalModel::Kp, &s, N);
             let mut k5 = core::array::from_fn(|_| Patch::empty());
             kp::solve_with_epsilon(&s, N, &Material::STEEL, 0.5, &mut k5).unwrap();
@@ -1540,8 +1611,12 @@ pub(crate) mod tests {
 
     #[test]
     fn ekp_equals_kp_with_half_epsilon_on_a_convex_patch_at_zero_yaw() {
+        // the EKP as the thesis (the elastic refinement departs from the KP on purpose)
         let s = quadratic(2.0, 0.3, Surface::Rail, 0.0);
-        let (e, ke) = solve(NormalModel::Ekp, &s, N);
+        let mut e = core::array::from_fn(|_| Patch::empty());
+        let ke =
+            ekp::solve_with_resolution(&s, N, &Material::STEEL, Resolution::FULL, None, &mut e)
+                .unwrap();
         let mut k = core::array::from_fn(|_| Patch::empty());
         let kk = kp::solve_with_epsilon(&s, N, &Material::STEEL, 0.5, &mut k).unwrap();
         assert_eq!((ke, kk), (1, 1));
@@ -1561,8 +1636,30 @@ pub(crate) mod tests {
             .fold(0.0, f64::max)
     }
 
+    /// The EKP as the thesis, 50 x 50 ([`Resolution::FULL`]: no elastic refinement).
+    fn solve_thesis_ekp(s: &LocalSections, n: f64) -> ([Patch; MAX_PATCHES], usize) {
+        let mut out = core::array::from_fn(|_| Patch::empty());
+        let k =
+            ekp::solve_with_resolution(s, n, &Material::STEEL, Resolution::FULL, None, &mut out)
+                .unwrap();
+        (out, k)
+    }
+
+    /// The yawed sections (3.4)-(3.10) on the thesis' EKP: symmetric at zero yaw, asymmetric
+    /// under yaw, the mirror image under the opposite yaw to rounding. The elastic refinement
+    /// keeps the mirror to its edge search's resolution (bisection brackets of 1.6e-4 of the
+    /// width): area and p_max within 1e-3.
     #[test]
     fn yaw_makes_the_ekp_patch_asymmetric_and_its_mirror_mirrors_it() {
+        for surface in [Surface::Rail, Surface::Roller { radius: 0.5 }] {
+            let (pp, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, 0.04), N);
+            let (pm, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, -0.04), N);
+            let (a, b) = (&pp[0], &pm[0]);
+            assert!((a.area / b.area - 1.0).abs() < 1e-3, "{surface:?}");
+            assert!((a.p_max / b.p_max - 1.0).abs() < 1e-3, "{surface:?}");
+            assert!(asymmetry(a) > 0.02 * a.a, "{surface:?}: {}", asymmetry(a));
+        }
+        let solve = |_: NormalModel, s: &LocalSections, n: f64| solve_thesis_ekp(s, n);
         let s0 = quadratic(2.0, 0.3, Surface::Rail, 0.0);
         let (p0, _) = solve(NormalModel::Ekp, &s0, N);
         assert!(
