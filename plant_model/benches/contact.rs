@@ -295,6 +295,39 @@ fn bench_normal(c: &mut Criterion, rig: &Rig) {
     }
 }
 
+/// `normal/ekp_thesis/*`: the EKP as the thesis, 50 x 50 (`Discretisation::Full`), against
+/// `normal/ekp/*`, the default with its elastic refinement (`Discretisation::Analysis`).
+fn bench_normal_thesis_ekp(c: &mut Criterion, rig: &Rig) {
+    let material: Material = rig.ctx.material;
+    let mut group = c.benchmark_group("normal/ekp_thesis");
+    for (dy, psi) in CASES {
+        let s = right_sections(rig, dy, psi);
+        let mut out = empty_patches();
+        let full = Discretisation::Full;
+        let solve = |s: &LocalSections, out: &mut [Patch; MAX_PATCHES]| {
+            solve_normal_with(
+                NormalModel::Ekp,
+                s,
+                NORMAL_FORCE,
+                &material,
+                full,
+                None,
+                out,
+            )
+        };
+        if let Err(e) = solve(&s, &mut out) {
+            eprintln!("normal/ekp_thesis/{}: skipped, {e}", case_name(dy, psi));
+            continue;
+        }
+        group.bench_with_input(
+            BenchmarkId::from_parameter(case_name(dy, psi)),
+            &s,
+            |b, s| b.iter(|| solve(black_box(s), &mut out).expect("normal problem")),
+        );
+    }
+    group.finish();
+}
+
 fn bench_normal_realtime(c: &mut Criterion, rig: &Rig) {
     let material: Material = rig.ctx.material;
     let mut group = c.benchmark_group("normal/ekp_realtime");
@@ -492,6 +525,7 @@ fn contact(c: &mut Criterion) {
     bench_sections(c, &rig);
     bench_sections_table(c, &rig);
     bench_normal(c, &rig);
+    bench_normal_thesis_ekp(c, &rig);
     bench_normal_realtime(c, &rig);
     bench_fastsim(c, &rig);
     bench_both_wheels(c, &rig);

@@ -340,23 +340,33 @@ fn case_sections(dy: f64, yaw: f64, surface: Surface) -> (LocalSections, Window)
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Column {
     Model(NormalModel),
+    EkpUnrefined,
     EkpThesisCrest,
     RigContact,
 }
 
-const COLUMNS: [Column; 5] = [
+const COLUMNS: [Column; 6] = [
     Column::Model(NormalModel::Hertz),
     Column::Model(NormalModel::Kp),
     Column::Model(NormalModel::Ekp),
+    Column::EkpUnrefined,
     Column::EkpThesisCrest,
     Column::RigContact,
 ];
-const NAMES: [&str; 5] = ["Hertz", "KP", "EKP", "EKP (3.22)", "rig contact"];
+const NAMES: [&str; 6] = [
+    "Hertz",
+    "KP",
+    "EKP",
+    "EKP unrefined",
+    "unrefined (3.22)",
+    "rig contact",
+];
 const HERTZ: usize = 0;
 const KP: usize = 1;
 const EKP: usize = 2;
-const EKP_THESIS: usize = 3;
-const RIG_CONTACT: usize = 4;
+const EKP_UNREFINED: usize = 3;
+const EKP_THESIS: usize = 4;
+const RIG_CONTACT: usize = 5;
 
 /// (area m^2, p_max Pa, patches) of `rig contact --model ekp --roll-mrad 0` on the right wheel.
 fn rig_contact(force: f64, dy: f64, yaw: f64, surface: Surface) -> (f64, f64, usize) {
@@ -392,6 +402,15 @@ fn model(c: Column, s: &LocalSections, force: f64) -> (f64, f64, usize) {
     let k = match c {
         Column::Model(m) => solve_normal(m, s, force, &STEEL, &mut out),
         Column::RigContact => unreachable!("rig contact runs on the case, not on sections"),
+        Column::EkpUnrefined => ekp::solve_with(
+            s,
+            force,
+            &STEEL,
+            Resolution::FULL,
+            None,
+            CrestPressure::Hertz,
+            &mut out,
+        ),
         Column::EkpThesisCrest => ekp::solve_with(
             s,
             force,
@@ -422,7 +441,7 @@ struct Row {
     dy_mm: f64,
     window: Window,
     exact: (f64, f64, usize),
-    models: [(f64, f64, usize); 5],
+    models: [(f64, f64, usize); 6],
 }
 
 fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row> {
@@ -462,7 +481,7 @@ fn run_cases(cases: &[(f64, f64, f64, Surface)], opts: &ExactOptions) -> Vec<Row
 }
 
 /// R^2 of area and p_max per column ([`COLUMNS`]).
-type R2 = [[f64; 2]; 5];
+type R2 = [[f64; 2]; 6];
 
 /// R^2 of area and p_max per column on all rows and on the rows of one contact angle (no
 /// Split window), printing the table and the worst cases.
@@ -487,7 +506,7 @@ fn report(rows: &[Row]) -> (R2, R2) {
         }
         eprintln!("{line}");
     }
-    let mut out = [[0.0; 2]; 5];
+    let mut out = [[0.0; 2]; 6];
     for (k, name) in NAMES.iter().enumerate() {
         let a: Vec<f64> = rows.iter().map(|r| r.models[k].0).collect();
         let p: Vec<f64> = rows.iter().map(|r| r.models[k].1).collect();
@@ -513,7 +532,7 @@ fn report(rows: &[Row]) -> (R2, R2) {
             wp.1
         );
     }
-    let mut single_angle = [[0.0; 2]; 5];
+    let mut single_angle = [[0.0; 2]; 6];
     for (what, keep) in [
         (
             "Table 3.2's own dy (-1, 0, 1, 5 mm)",
@@ -615,13 +634,16 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// are what (3.22) over-amplifies).
 ///
 /// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.915 / 0.316,
-/// EKP 0.914 / 0.818, EKP (3.22) 0.921 / 0.674, and on the 57 cases of one contact angle
-/// EKP 0.910 / 0.938 against EKP (3.22) 0.917 / 0.547; at 128 x 128 see
-/// `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9 for KP and EKP and 0.4
-/// above Hertz; EKP's p_max R^2 0.12 above the KP's; the Hertzian crest's p_max R^2 0.1 above
-/// (3.22)'s on all cases and, on the cases of one contact angle, above 0.9 and 0.3 above
-/// (3.22)'s; each 0.03-0.09 inside what both grids give. EKP against KP on area is not
-/// asserted: their R^2 differ by less than the grid changes them.
+/// the unrefined EKP 0.914 / 0.818, unrefined with (3.22) 0.921 / 0.674, and on the 57 cases
+/// of one contact angle the unrefined EKP 0.910 / 0.938 against (3.22) 0.917 / 0.547; the EKP
+/// with its elastic refinement (the default) 0.981 / 0.983, and 0.986 / 0.987 on one contact
+/// angle; at 128 x 128 see `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9
+/// for KP and the unrefined EKP and 0.4 above Hertz; the unrefined EKP's p_max R^2 0.12 above
+/// the KP's; the Hertzian crest's p_max R^2 0.1 above (3.22)'s on all cases and, on the cases
+/// of one contact angle, above 0.9 and 0.3 above (3.22)'s; the refinement's area and p_max
+/// R^2 above 0.96 and 0.05 / 0.12 above the unrefined EKP's; each 0.02-0.09 inside what both
+/// grids give. The unrefined EKP against KP on area is not asserted: their R^2 differ by less
+/// than the grid changes them.
 #[test]
 fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_than_kp() {
     let opts = ExactOptions {
@@ -631,7 +653,16 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
     };
     let rows = run_cases(&table_3_2_set(Surface::Rail), &opts);
     let (all, one_angle) = report(&rows);
-    let [hz, kp, ekp, thesis] = [all[HERTZ], all[KP], all[EKP], all[EKP_THESIS]];
+    let refined = all[EKP];
+    let [hz, kp, ekp, thesis] = [all[HERTZ], all[KP], all[EKP_UNREFINED], all[EKP_THESIS]];
+    assert!(
+        refined[0] > 0.96 && refined[1] > 0.96,
+        "refined EKP {refined:?}"
+    );
+    assert!(
+        refined[0] > ekp[0] + 0.05 && refined[1] > ekp[1] + 0.12,
+        "refined EKP {refined:?} unrefined {ekp:?}"
+    );
     assert!(kp[0] > 0.9 && ekp[0] > 0.9, "area: KP {kp:?} EKP {ekp:?}");
     assert!(kp[0] > hz[0] + 0.4, "area: KP {kp:?} Hertz {hz:?}");
     assert!(ekp[0] > hz[0] + 0.4, "area: EKP {ekp:?} Hertz {hz:?}");
@@ -640,7 +671,7 @@ fn kp_and_ekp_follow_the_exact_area_better_than_hertz_and_ekp_the_p_max_better_t
         ekp[1] > thesis[1] + 0.1,
         "p_max: EKP {ekp:?} EKP (3.22) {thesis:?}"
     );
-    let (e1, t1) = (one_angle[EKP], one_angle[EKP_THESIS]);
+    let (e1, t1) = (one_angle[EKP_UNREFINED], one_angle[EKP_THESIS]);
     assert!(
         e1[1] > 0.9 && e1[1] > t1[1] + 0.3,
         "p_max, one contact angle: EKP {e1:?} EKP (3.22) {t1:?}"
@@ -664,14 +695,21 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
 /// the Table 3.2-type set, through `rig contact`'s path (the EKP column: identical on every case of
-/// both sets, each Split window falling back to the merged one). Not met. At 128 x 128 (R^2
-/// area / p_max):
+/// both sets, each Split window falling back to the merged one). Met on the rail; on the 1.0 m
+/// roller the area's R^2 is 0.969. At 128 x 128 (R^2 area / p_max):
 ///
-/// | | rail, all 63 | rail, one contact angle (57) | 1.0 m roller, all 63 | roller, one angle (54) |
-/// |---|---|---|---|---|
-/// | EKP (default, Hertzian crest pressure) | 0.919 / 0.823 | 0.915 / 0.937 | 0.918 / 0.831 | 0.910 / 0.942 |
-/// | EKP with (3.22) as printed | 0.926 / 0.675 | 0.923 / 0.548 | 0.924 / 0.680 | 0.917 / 0.436 |
-/// | KP | 0.912 / 0.319 | 0.922 / 0.567 | 0.896 / 0.180 | 0.909 / 0.614 |
+/// | | rail, all 63 | 1.0 m roller, all 63 |
+/// |---|---|---|
+/// | EKP (default: elastic refinement, `ekp::refine`) | **0.981 / 0.982** | 0.969 / 0.986 |
+/// | EKP unrefined (the thesis', Hertzian crest pressure) | 0.919 / 0.823 | 0.918 / 0.831 |
+/// | unrefined, with (3.22) as printed | 0.926 / 0.675 | 0.924 / 0.680 |
+/// | KP | 0.912 / 0.319 | 0.896 / 0.180 |
+///
+/// The refinement's largest errors: the Split windows at dy 5 mm and 120 kN, whose exact
+/// patch joins tread and flange root (area -18 to -20 %), the joined two-crest patches at
+/// dy 0 on the rollers (+8 to +12 %, as before the refinement), and the flange-root patch that
+/// the merged window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on the roller
+/// (p_max -25 %). What follows is of the unrefined EKP.
 ///
 /// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
 /// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702 and
@@ -701,7 +739,7 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 /// (`|C_n(y_m)|` is 1.8 at a shallow dip 0.8 mm from that narrow crest); the Hertzian
 /// `C_n(y_p)^(1/4)` gives 1.73 (`C_n(y_p)` is 9.1).
 #[test]
-#[ignore = "issue 3 point 8 target not met (see doc comment); minutes"]
+#[ignore = "issue 3 point 8: met on the rail, the roller area R^2 is 0.969 (see doc comment); minutes"]
 fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     let opts = ExactOptions::default();
     for surface in [Surface::Rail, ROLLER] {

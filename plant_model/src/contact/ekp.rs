@@ -2,10 +2,19 @@
 //! the yaw angle's effect on the rolling and lateral sections (3.4)-(3.10), the width correction
 //! for joined or multiple patches (3.14)-(3.17) and the boundary and pressure corrections
 //! (3.12)-(3.13) with the coefficients k1, k2 (3.18)-(3.24). 50 x 50 elements per patch.
-//! One departure, by default: the right side of (3.22), the pressure factor on the second
-//! crest of a joined or multiple patch, is the Hertzian scaling `C_n(y_p)^(1/4)` instead of the
-//! thesis' empirical fit, which over-amplifies that crest on S1002/UIC60 ([`CrestPressure`];
-//! (3.22) as printed stays selectable through [`solve_with`]).
+//! Two departures, by default:
+//!
+//! * the right side of (3.22), the pressure factor on the second crest of a joined or multiple
+//!   patch, is the Hertzian scaling `C_n(y_p)^(1/4)` instead of the thesis' empirical fit,
+//!   which over-amplifies that crest on S1002/UIC60 ([`CrestPressure`]; (3.22) as printed
+//!   stays selectable through [`solve_with`]);
+//! * at the analysis resolution ([`Resolution::ANALYSIS`], what [`solve`] and `rig contact`
+//!   use) the patches the KP rules shape are refined on the half-space ([`refine`]): their
+//!   lateral edges where the contact condition `f + u = delta` puts them and the strips'
+//!   pressure by collocation. Against the exact solution on the Table 3.2-type set it takes
+//!   R^2 of area / p_max from 0.92 / 0.82 to 0.98 / 0.98 on the rail (`tests/halfspace.rs`).
+//!   It costs 12-150 ms per solve against 0.05-0.3 ms, so the plants' real-time and full
+//!   resolutions ([`Resolution::REALTIME`], [`Resolution::FULL`]) run the EKP as the thesis.
 //!
 //! Frame: O x y z is O x0 y0 z0 turned about z0 by psi; a point (x, y) of the contact plane lies
 //! on the rail/roller at `x0 = x cos psi - y sin psi`, `y0 = x sin psi + y cos psi`. All section
