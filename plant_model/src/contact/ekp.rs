@@ -918,12 +918,13 @@ fn refine(
     let kappa = 1.0 / kp_p0(material, 1.0, 1.0);
     let (y_lo, y_hi) = (yawed.f_width.y[0], yawed.f_width.y[SECTION_SAMPLES - 1]);
     let kp: Vec<Interval> = ivs.to_vec();
-    let mut force = sets_force(sets, material, p0);
+    // the KP pressure, for the first pass's displacements
+    sets_force(sets, material, p0);
     for pass in 0..ELASTIC_PASSES {
         if pass > 0 {
-            match collocate(yawed, material, delta, sets, p0) {
-                Some(f) => force = f,
-                None => return force,
+            if collocate(yawed, material, delta, sets, p0).is_none() {
+                // a singular system: the KP pressure on the strips as they stand
+                return sets_force(sets, material, p0);
             }
         }
         let mut edges = vec![(0.0, 0.0); n_patches];
