@@ -921,11 +921,9 @@ fn refine(
     // the KP pressure, for the first pass's displacements
     sets_force(sets, material, p0);
     for pass in 0..ELASTIC_PASSES {
-        if pass > 0 {
-            if collocate(yawed, material, delta, sets, p0).is_none() {
-                // a singular system: the KP pressure on the strips as they stand
-                return sets_force(sets, material, p0);
-            }
+        if pass > 0 && collocate(yawed, material, delta, sets, p0).is_none() {
+            // a singular system: the KP pressure on the strips as they stand
+            return sets_force(sets, material, p0);
         }
         let mut edges = vec![(0.0, 0.0); n_patches];
         for c in 0..n_patches {
