@@ -700,7 +700,7 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 ///
 /// | | rail, all 63 | 1.0 m roller, all 63 |
 /// |---|---|---|
-/// | EKP (default: elastic refinement, `ekp::refine`) | **0.981 / 0.982** | 0.969 / 0.986 |
+/// | EKP (default: elastic refinement, `ekp::refine`) | **0.981 / 0.986** | 0.969 / 0.988 |
 /// | EKP unrefined (the thesis', Hertzian crest pressure) | 0.919 / 0.823 | 0.918 / 0.831 |
 /// | unrefined, with (3.22) as printed | 0.926 / 0.675 | 0.924 / 0.680 |
 /// | KP | 0.912 / 0.319 | 0.896 / 0.180 |
@@ -709,7 +709,7 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 /// patch joins tread and flange root (area -18 to -20 %), the joined two-crest patches at
 /// dy 0 on the rollers (+8 to +12 %, as before the refinement), and the flange-root patch that
 /// the merged window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on the roller
-/// (p_max -25 %). What follows is of the unrefined EKP.
+/// (p_max -19 % and -22 %). What follows is of the unrefined EKP.
 ///
 /// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
 /// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702 and

@@ -9,7 +9,7 @@
 //!   which over-amplifies that crest on S1002/UIC60 ([`CrestPressure`]; (3.22) as printed
 //!   stays selectable through [`solve_with`]);
 //! * at the analysis resolution ([`Resolution::ANALYSIS`], what [`solve`] and `rig contact`
-//!   use) the patches the KP rules shape are refined on the half-space ([`refine`]): their
+//!   use) the patches are refined on the half-space ([`refine`]): their
 //!   lateral edges where the contact condition `f + u = delta` puts them and the strips'
 //!   pressure by collocation. Against the exact solution on the Table 3.2-type set it takes
 //!   R^2 of area / p_max from 0.92 / 0.82 to 0.98 / 0.98 on the rail (`tests/halfspace.rs`).
@@ -852,6 +852,7 @@ fn force_at(
                     &mut ivs[..*count],
                     &mut sets[..*count],
                     p0,
+                    None,
                 ));
             }
         }
@@ -859,6 +860,21 @@ fn force_at(
             *count = 1;
             ivs[0] = iv;
             ekp_strips(yawed, &iv, mode, delta, res, crest, &mut sets[0]);
+            if res.elastic {
+                // the width correction's g at the reference point, its edges refined
+                let g_ref = mode.g(iv.f_ref, iv.y_ref);
+                return Ok(refine(
+                    yawed,
+                    material,
+                    delta,
+                    res,
+                    crest,
+                    &mut ivs[..1],
+                    &mut sets[..1],
+                    p0,
+                    Some(g_ref),
+                ));
+            }
         }
     }
     Ok(sets_force(&sets[..*count], material, p0))
@@ -874,8 +890,10 @@ const EDGE_STEP: f64 = 0.04;
 const EDGE_MARCH: usize = 60;
 const EDGE_BISECTIONS: usize = 8;
 
-/// The elastic refinement of the KP-shaped patches of one window ([`Resolution::elastic`]),
-/// after the KP strips and their p0 at the approach `delta`. Returns the force.
+/// The elastic refinement of the patches of one window ([`Resolution::elastic`]), after the
+/// EKP's strips and their p0 at the approach `delta` (the KP's of Steps 1 and 2, or Step 3's
+/// width-corrected patch, whose g at the reference point `g_ref0` the refined strips keep).
+/// Returns the force.
 ///
 /// The KP family ends a patch where the separation f reaches epsilon delta, which assumes that
 /// the bodies' displacement at the edge is `(1 - epsilon) delta`. Where f is flat (the
@@ -899,8 +917,8 @@ const EDGE_BISECTIONS: usize = 8;
 ///   of the window press on each other through the same system.
 ///
 /// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`):
-/// R^2 of area / p_max 0.98 / 0.98 on the rail and 0.97 / 0.99 on the 1.0 m roller, where
-/// the thesis' EKP gives 0.92 / 0.82 and 0.92 / 0.83. On a Hertzian ellipse it returns
+/// R^2 of area / p_max 0.981 / 0.986 on the rail and 0.969 / 0.988 on the 1.0 m roller,
+/// where the thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831. On a Hertzian ellipse it returns
 /// Hertz's semi-axes (`tests::elastic_refinement_reaches_hertz_on_an_ellipse`).
 #[allow(clippy::too_many_arguments)]
 fn refine(
@@ -912,6 +930,7 @@ fn refine(
     ivs: &mut [Interval],
     sets: &mut [StripSet],
     p0: &mut [f64; MAX_PATCHES],
+    g_ref0: Option<f64>,
 ) -> f64 {
     let n_patches = ivs.len();
     yawed.reach(delta);
@@ -1006,7 +1025,7 @@ fn refine(
         for c in 0..n_patches {
             let (ya, yb) = edges[c];
             let iv = Interval { ya, yb, ..ivs[c] };
-            let g_ref = EPSILON * delta - iv.f_ref;
+            let g_ref = g_ref0.unwrap_or(EPSILON * delta - iv.f_ref);
             let (f_left, f_right) = (yawed.f_width.value(ya), yawed.f_width.value(yb));
             if !(g_ref > 0.0
                 && f_left > iv.f_ref
