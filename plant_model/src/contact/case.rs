@@ -220,6 +220,25 @@ impl ContactContext {
         })
     }
 
+    /// The normal problem of one window at this context's discretisation.
+    fn solve(
+        &self,
+        model: NormalModel,
+        sections: &LocalSections,
+        normal_force: f64,
+        out: &mut [Patch; MAX_PATCHES],
+    ) -> Result<usize, ContactError> {
+        solve_normal_with(
+            model,
+            sections,
+            normal_force,
+            &self.material,
+            self.discretisation,
+            None,
+            out,
+        )
+    }
+
     /// Solves the normal problem of one wheel (see [`Self::solve_wheel_split`] and
     /// [`Self::solve_wheel_merged`] for the two ways).
     ///
@@ -271,15 +290,7 @@ impl ContactContext {
             contact.surface,
         );
         let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
-        let k = solve_normal_with(
-            model,
-            &merged,
-            normal_force,
-            &self.material,
-            self.discretisation,
-            None,
-            &mut buf,
-        )?;
+        let k = self.solve(model, &merged, normal_force, &mut buf)?;
         for p in buf.into_iter().take(k.min(out.patches.len())) {
             out.patches[out.n] = p;
             out.n += 1;
@@ -320,15 +331,7 @@ impl ContactContext {
                         n_i: f64,
                         buf: &mut [Patch; MAX_PATCHES]|
          -> Result<(f64, usize), CaseError> {
-            let k = solve_normal_with(
-                model,
-                &sections[i],
-                n_i,
-                &self.material,
-                self.discretisation,
-                None,
-                buf,
-            )?;
+            let k = self.solve(model, &sections[i], n_i, buf)?;
             let pen = if k == 0 { 0.0 } else { buf[0].penetration };
             let p = &wc.points[i];
             Ok((
@@ -337,15 +340,7 @@ impl ContactContext {
             ))
         };
         if wc.n_points < 2 {
-            let k = solve_normal_with(
-                model,
-                &sections[0],
-                normal_force,
-                &self.material,
-                self.discretisation,
-                None,
-                &mut buf,
-            )?;
+            let k = self.solve(model, &sections[0], normal_force, &mut buf)?;
             push(0, k, &buf, &mut out);
             return Ok(out);
         }
@@ -353,15 +348,7 @@ impl ContactContext {
         let (dz_all, k_all) = approach(0, normal_force, &mut buf)?;
         let (dz_second, _) = approach(1, 0.0, &mut buf.clone())?;
         if dz_all <= dz_second {
-            let k = solve_normal_with(
-                model,
-                &sections[0],
-                normal_force,
-                &self.material,
-                self.discretisation,
-                None,
-                &mut buf,
-            )?;
+            let k = self.solve(model, &sections[0], normal_force, &mut buf)?;
             debug_assert_eq!(k, k_all);
             push(0, k, &buf, &mut out);
             return Ok(out);
@@ -369,15 +356,7 @@ impl ContactContext {
         let (dz_first0, _) = approach(0, 0.0, &mut buf.clone())?;
         let (dz_other_all, _) = approach(1, normal_force, &mut buf.clone())?;
         if dz_other_all <= dz_first0 {
-            let k = solve_normal_with(
-                model,
-                &sections[1],
-                normal_force,
-                &self.material,
-                self.discretisation,
-                None,
-                &mut buf,
-            )?;
+            let k = self.solve(model, &sections[1], normal_force, &mut buf)?;
             push(1, k, &buf, &mut out);
             return Ok(out);
         }
@@ -399,15 +378,7 @@ impl ContactContext {
         }
         let f = 0.5 * (lo + hi);
         for (i, n_i) in [(0, (1.0 - f) * normal_force), (1, f * normal_force)] {
-            let k = solve_normal_with(
-                model,
-                &sections[i],
-                n_i,
-                &self.material,
-                self.discretisation,
-                None,
-                &mut buf,
-            )?;
+            let k = self.solve(model, &sections[i], n_i, &mut buf)?;
             push(i, k, &buf, &mut out);
         }
         Ok(out)

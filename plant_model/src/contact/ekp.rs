@@ -825,7 +825,7 @@ fn force_at(
     p0: &mut [f64; MAX_PATCHES],
     count: &mut usize,
 ) -> Result<f64, ContactError> {
-    match width_case(yawed, delta)? {
+    let g_ref0 = match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
             yawed.reach(delta0);
@@ -842,40 +842,28 @@ fn force_at(
                     &mut sets[c],
                 );
             }
-            if res.elastic && *count > 0 {
-                return Ok(refine(
-                    yawed,
-                    material,
-                    delta,
-                    res,
-                    crest,
-                    &mut ivs[..*count],
-                    &mut sets[..*count],
-                    p0,
-                    None,
-                ));
-            }
+            None
         }
         WidthCase::Corrected(iv, mode) => {
             *count = 1;
             ivs[0] = iv;
             ekp_strips(yawed, &iv, mode, delta, res, crest, &mut sets[0]);
-            if res.elastic {
-                // the width correction's g at the reference point, its edges refined
-                let g_ref = mode.g(iv.f_ref, iv.y_ref);
-                return Ok(refine(
-                    yawed,
-                    material,
-                    delta,
-                    res,
-                    crest,
-                    &mut ivs[..1],
-                    &mut sets[..1],
-                    p0,
-                    Some(g_ref),
-                ));
-            }
+            // the width correction's g at the reference point, which the refinement keeps
+            Some(mode.g(iv.f_ref, iv.y_ref))
         }
+    };
+    if res.elastic && *count > 0 {
+        return Ok(refine(
+            yawed,
+            material,
+            delta,
+            res,
+            crest,
+            &mut ivs[..*count],
+            &mut sets[..*count],
+            p0,
+            g_ref0,
+        ));
     }
     Ok(sets_force(&sets[..*count], material, p0))
 }
