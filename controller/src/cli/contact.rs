@@ -2,6 +2,7 @@
 //! (`--cases FILE.csv`), each evaluated by the contact core and printed as text or JSON.
 
 use super::EXIT_BAD_INPUT;
+use rayon::prelude::*;
 use rig_plant::contact::case::{CaseInput, ContactContext};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -197,29 +198,33 @@ fn run_cases(
     if bad_header {
         return EXIT_BAD_INPUT;
     }
-    let mut failures = 0usize;
-    let mut cases = 0usize;
+    // Each line read and validated in order, the good ones evaluated in parallel (a solve with
+    // the EKP's refinement takes 10-150 ms), everything reported in the file's order.
+    enum Line {
+        Bad(Vec<String>),
+        Case(usize, CaseInput),
+    }
+    let mut lines = Vec::new();
     for rec in reader.records() {
         let rec = match rec {
             Ok(r) => r,
             Err(e) => {
                 let line = e.position().map_or(0, |p| p.line() as usize);
-                let _ = writeln!(err, "{}:{line}:1: unreadable line: {e}", file.display());
-                failures += 1;
+                lines.push(Line::Bad(vec![format!(
+                    "{}:{line}:1: unreadable line: {e}",
+                    file.display()
+                )]));
                 continue;
             }
         };
         let line = rec.position().map_or(0, |p| p.line() as usize);
-        cases += 1;
         if rec.len() != headers.len() {
-            let _ = writeln!(
-                err,
+            lines.push(Line::Bad(vec![format!(
                 "{}:{line}:1: {} fields, the header has {}",
                 file.display(),
                 rec.len(),
                 headers.len()
-            );
-            failures += 1;
+            )]));
             continue;
         }
         let row = headers
@@ -231,34 +236,50 @@ fn run_cases(
             .map(|(k, v)| (*k, v.as_str()))
             .filter(|(k, _)| !headers.iter().any(|h| h == *k))
             .chain(row);
-        let input = match CaseInput::from_named(named) {
-            Ok(i) => i,
-            Err(msgs) => {
+        match CaseInput::from_named(named) {
+            Ok(input) => lines.push(Line::Case(line, input)),
+            Err(msgs) => lines.push(Line::Bad(
+                msgs.iter()
+                    .map(|m| {
+                        let col = headers
+                            .iter()
+                            .position(|h| h == m.field)
+                            .map_or(1, |i| i + 1);
+                        format!("{}:{line}:{col}: {}: {}", file.display(), m.field, m.text())
+                    })
+                    .collect(),
+            )),
+        }
+    }
+    let reports: Vec<Option<Result<String, String>>> = lines
+        .par_iter()
+        .map(|l| match l {
+            Line::Bad(_) => None,
+            Line::Case(line, input) => Some(
+                ctx.evaluate(input)
+                    .map(|r| r.to_json())
+                    .map_err(|e| format!("{}:{line}:1: case failed: {e}", file.display())),
+            ),
+        })
+        .collect();
+    let cases = lines.len();
+    let mut failures = 0usize;
+    for (l, report) in lines.iter().zip(reports) {
+        match (l, report) {
+            (Line::Bad(msgs), _) => {
                 for m in msgs {
-                    let col = headers
-                        .iter()
-                        .position(|h| h == m.field)
-                        .map_or(1, |i| i + 1);
-                    let _ = writeln!(
-                        err,
-                        "{}:{line}:{col}: {}: {}",
-                        file.display(),
-                        m.field,
-                        m.text()
-                    );
+                    let _ = writeln!(err, "{m}");
                 }
                 failures += 1;
-                continue;
             }
-        };
-        match ctx.evaluate(&input) {
-            Ok(r) => {
-                let _ = writeln!(out, "{}", r.to_json());
+            (_, Some(Ok(json))) => {
+                let _ = writeln!(out, "{json}");
             }
-            Err(e) => {
-                let _ = writeln!(err, "{}:{line}:1: case failed: {e}", file.display());
+            (_, Some(Err(msg))) => {
+                let _ = writeln!(err, "{msg}");
                 failures += 1;
             }
+            (Line::Case(..), None) => unreachable!("every case line is evaluated"),
         }
     }
     if failures > 0 {
