@@ -695,8 +695,9 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
 /// the Table 3.2-type set, through `rig contact`'s path (the EKP column: identical on every case of
-/// both sets, each Split window falling back to the merged one). Met on the rail; on the 1.0 m
-/// roller the area's R^2 is 0.969. At 128 x 128 (R^2 area / p_max):
+/// both sets, each Split window falling back to the merged one). Met on the rail (this test,
+/// about 40 s); on the 1.0 m roller the area's R^2 is 0.969 (`issue_target_on_the_roller`,
+/// ignored). At 128 x 128 (R^2 area / p_max):
 ///
 /// | | rail, all 63 | 1.0 m roller, all 63 |
 /// |---|---|---|
@@ -739,15 +740,23 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 /// (`|C_n(y_m)|` is 1.8 at a shallow dip 0.8 mm from that narrow crest); the Hertzian
 /// `C_n(y_p)^(1/4)` gives 1.73 (`C_n(y_p)` is 9.1).
 #[test]
-#[ignore = "issue 3 point 8: met on the rail, the roller area R^2 is 0.969 (see doc comment); minutes"]
 fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
-    let opts = ExactOptions::default();
-    for surface in [Surface::Rail, ROLLER] {
-        let rows = run_cases(&table_3_2_set(surface), &opts);
-        let ekp = report(&rows).0[RIG_CONTACT];
-        assert!(ekp[0] >= 0.98, "{surface:?}: EKP area R2 {}", ekp[0]);
-        assert!(ekp[1] >= 0.93, "{surface:?}: EKP p_max R2 {}", ekp[1]);
-    }
+    issue_target(Surface::Rail);
+}
+
+/// The same target on the 1.0 m roller: p_max is met (0.988), the area is not (0.969).
+#[test]
+#[ignore = "issue 3 point 8 on the roller: the area R^2 is 0.969 (see issue_target_ekp_r2_area_0_98_p_max_0_93); a minute"]
+fn issue_target_on_the_roller() {
+    issue_target(ROLLER);
+}
+
+/// Issue 3 point 8's bounds on one surface, through `rig contact`'s path at 128 x 128.
+fn issue_target(surface: Surface) {
+    let rows = run_cases(&table_3_2_set(surface), &ExactOptions::default());
+    let ekp = report(&rows).0[RIG_CONTACT];
+    assert!(ekp[0] >= 0.98, "{surface:?}: EKP area R2 {}", ekp[0]);
+    assert!(ekp[1] >= 0.93, "{surface:?}: EKP p_max R2 {}", ekp[1]);
 }
 
 /// The full Table 3.2-type set (63 cases on the rail, 63 on the 1.0 m roller): prints the
