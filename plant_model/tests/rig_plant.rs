@@ -539,3 +539,60 @@ fn decrowning_lowers_the_wheelset_yaw_stiffness_by_n_l2_over_r0_plus_s0() {
     // the contact points the geometry finds (the static check above bounds the same 10 %).
     assert!((measured - k_dc).abs() < 0.1 * k_dc, "{measured} vs {k_dc}");
 }
+
+/// The analysis discretisation (the EKP's elastic refinement, which allocates) is refused by
+/// both plants, whose contact core runs inside the tick; the other two build.
+#[test]
+fn plants_refuse_the_allocating_analysis_discretisation() {
+    use rig_plant::contact::normal::Discretisation;
+    use rig_plant::rig::RigPlantError;
+    let core = |discretisation| CoreOptions {
+        discretisation,
+        ..CoreOptions::default()
+    };
+    let rig_plant = |d| {
+        RigPlant::with_table(
+            rig(),
+            roller_table(),
+            RigOptions {
+                core: core(d),
+                ..RigOptions::default()
+            },
+        )
+    };
+    let run = TrackRun {
+        layout: TrackLayout::straight(100.0).expect("layout"),
+        profile: SpeedProfile::constant(20.0).expect("speed"),
+    };
+    let track_plant = |d| {
+        TrackPlant::with_table(
+            rig(),
+            rail_table(),
+            run,
+            TrackOptions {
+                core: core(d),
+                ..TrackOptions::for_rig(rig())
+            },
+        )
+    };
+    let refused = |r: Result<(), RigPlantError>| {
+        matches!(
+            r,
+            Err(RigPlantError::Discretisation(Discretisation::Analysis))
+        )
+    };
+    assert!(refused(rig_plant(Discretisation::Analysis).map(|_| ())));
+    assert!(refused(track_plant(Discretisation::Analysis).map(|_| ())));
+    for d in [Discretisation::Full, Discretisation::RealTime] {
+        assert!(rig_plant(d).is_ok(), "{d:?}");
+        assert!(track_plant(d).is_ok(), "{d:?}");
+    }
+    let msg = rig_plant(Discretisation::Analysis)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        msg.contains("Analysis") && msg.contains("RealTime or Full"),
+        "{msg}"
+    );
+}

@@ -898,16 +898,21 @@ const EDGE_BISECTIONS: usize = 8;
 ///   contact's and phi there is noise); then [`ELASTIC_PASSES`] - 1 passes on the collocated
 ///   pressure, each edge moved by [`EDGE_RELAXATION`] of its change (the passes alternate
 ///   about the edge otherwise). The strips on the new extent take [`GMode::Edges`].
-/// * **Pressure.** Each strip keeps its semi-elliptic shape along x; its peak P_i is set so
-///   that the displacement at its centre is the interpenetration there,
-///   `u(x_i, y_i) = delta - f_width(y_i)`, with P >= 0 (an active set: strips whose P comes
-///   out negative carry nothing, as the exact solution's complementarity). Separate patches
-///   of the window press on each other through the same system.
+/// * **Pressure.** Each strip keeps the semi-elliptic shape along x of (3.11), but its peak
+///   P_i is its own instead of `p0 x_l(y_i) / x_l(0)` times the factor of (3.13): it is set
+///   so that the displacement at the strip's centre is the interpenetration there,
+///   `u(x_i, y_i) = delta - f_width(y_i)`, with P >= 0 (strips whose P comes out negative are
+///   dropped and the system solved again until none is, as the exact solution's
+///   complementarity; a dropped strip is not taken back). Separate patches of the window
+///   press on each other through the same system. The strips' ends keep (3.10) and the
+///   boundary factor of (3.12) (without it the area's R^2 below falls to 0.977 / 0.953).
 ///
 /// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`):
 /// R^2 of area / p_max 0.981 / 0.986 on the rail and 0.969 / 0.988 on the 1.0 m roller,
-/// where the thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831. On a Hertzian ellipse it returns
-/// Hertz's semi-axes (`tests::elastic_refinement_reaches_hertz_on_an_ellipse`).
+/// where the thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831. On Hertzian sections
+/// (`contact::normal`'s `kp_and_ekp_approach_hertz_on_quadratic_sections`) it keeps the
+/// circle within 0.1 % and is within 3 % on an ellipse of a/b 1.58, whose KP strip lengths
+/// it keeps.
 #[allow(clippy::too_many_arguments)]
 fn refine(
     yawed: &mut Yawed,

@@ -185,9 +185,10 @@ pub struct Resolution {
     pub strips: usize,
     pub elements: usize,
     pub force_tol: f64,
-    /// The EKP's elastic refinement of a patch that the KP rules shape (`ekp::refine`): its
-    /// lateral extent from the contact condition on the half-space and the strips' pressure
-    /// by collocation. Allocates (a dense solve over the strips).
+    /// The EKP's elastic refinement of its patches (`ekp::refine`): their lateral extent
+    /// from the contact condition on the half-space and the strips' pressure by collocation.
+    /// Allocates (a dense solve over the strips): the plants refuse it
+    /// (`rig::mechanics::CoreOptions::build`).
     pub elastic: bool,
 }
 
@@ -668,8 +669,11 @@ impl StripSet {
         sum * 2.0 / m as f64
     }
 
-    /// The 1/r integral of the unit pressure about any point (x, y): strip i's pressure peaks
-    /// at `amp[i] l_i / 2` ([`StripSet::strip_integral_at`]).
+    /// The 1/r integral of the unit pressure about any point (x, y), on or off the patch:
+    /// strip i's pressure peaks at `amp[i] l_i / 2` ([`StripSet::strip_integral_at`]). For a
+    /// point well outside the patch [`StripSet::influence_at`] gives it on 10 nodes per strip
+    /// (the real-time path's patches pressing on each other); [`StripSet::integrals`] gives it
+    /// at the reference point with the singularity subtracted.
     pub fn displacement_integral_at(&self, x: f64, y: f64) -> f64 {
         (0..self.n)
             .filter(|&i| self.amp[i] > 0.0)
@@ -1613,10 +1617,7 @@ pub(crate) mod tests {
     fn ekp_equals_kp_with_half_epsilon_on_a_convex_patch_at_zero_yaw() {
         // the EKP as the thesis (the elastic refinement departs from the KP on purpose)
         let s = quadratic(2.0, 0.3, Surface::Rail, 0.0);
-        let mut e = core::array::from_fn(|_| Patch::empty());
-        let ke =
-            ekp::solve_with_resolution(&s, N, &Material::STEEL, Resolution::FULL, None, &mut e)
-                .unwrap();
+        let (e, ke) = solve_thesis_ekp(&s, N);
         let mut k = core::array::from_fn(|_| Patch::empty());
         let kk = kp::solve_with_epsilon(&s, N, &Material::STEEL, 0.5, &mut k).unwrap();
         assert_eq!((ke, kk), (1, 1));
@@ -1659,9 +1660,8 @@ pub(crate) mod tests {
             assert!((a.p_max / b.p_max - 1.0).abs() < 1e-3, "{surface:?}");
             assert!(asymmetry(a) > 0.02 * a.a, "{surface:?}: {}", asymmetry(a));
         }
-        let solve = |_: NormalModel, s: &LocalSections, n: f64| solve_thesis_ekp(s, n);
         let s0 = quadratic(2.0, 0.3, Surface::Rail, 0.0);
-        let (p0, _) = solve(NormalModel::Ekp, &s0, N);
+        let (p0, _) = solve_thesis_ekp(&s0, N);
         assert!(
             asymmetry(&p0[0]) < 1e-12 * p0[0].a,
             "zero yaw: {}",
@@ -1670,8 +1670,8 @@ pub(crate) mod tests {
         for surface in [Surface::Rail, Surface::Roller { radius: 0.5 }] {
             let sp = quadratic(2.0, 0.3, surface, 0.04);
             let sm = quadratic(2.0, 0.3, surface, -0.04);
-            let (pp, _) = solve(NormalModel::Ekp, &sp, N);
-            let (pm, _) = solve(NormalModel::Ekp, &sm, N);
+            let (pp, _) = solve_thesis_ekp(&sp, N);
+            let (pm, _) = solve_thesis_ekp(&sm, N);
             let (a, b) = (&pp[0], &pm[0]);
             assert!(asymmetry(a) > 0.02 * a.a, "{surface:?}: {}", asymmetry(a));
             for i in 0..STRIPS {

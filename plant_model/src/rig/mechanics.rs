@@ -1056,6 +1056,10 @@ impl CoreOptions {
                 expected: ">= 1",
             });
         }
+        if self.discretisation.resolution().elastic {
+            // the EKP's elastic refinement allocates: not inside a tick
+            return Err(RigPlantError::Discretisation(self.discretisation));
+        }
         let material = crate::setup::material(rig);
         let mu = rig.config.contact.friction_coefficient;
         let model = self

@@ -113,6 +113,11 @@ pub enum RigPlantError {
         value: f64,
         expected: &'static str,
     },
+    #[error(
+        "contact discretisation {0:?} allocates (the EKP's elastic refinement) and is not for a \
+         plant's tick: use RealTime or Full"
+    )]
+    Discretisation(crate::contact::normal::Discretisation),
 }
 
 /// Plant options not in the rig file.
