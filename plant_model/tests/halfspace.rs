@@ -636,7 +636,7 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.915 / 0.316,
 /// the unrefined EKP 0.914 / 0.818, unrefined with (3.22) 0.921 / 0.674, and on the 57 cases
 /// of one contact angle the unrefined EKP 0.910 / 0.938 against (3.22) 0.917 / 0.547; the EKP
-/// with its elastic refinement (the default) 0.981 / 0.983, and 0.986 / 0.987 on one contact
+/// with its elastic refinement (the default) 0.999 / 0.992, and 0.999 / 1.000 on one contact
 /// angle; at 128 x 128 see `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9
 /// for KP and the unrefined EKP and 0.4 above Hertz; the unrefined EKP's p_max R^2 0.12 above
 /// the KP's; the Hertzian crest's p_max R^2 0.1 above (3.22)'s on all cases and, on the cases
@@ -696,21 +696,22 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 /// Issue 3, point 8: EKP area R^2 >= 0.98 and p_max R^2 >= 0.93 against the exact solution on
 /// the Table 3.2-type set, through `rig contact`'s path (the EKP column: identical on every case of
 /// both sets, each Split window falling back to the merged one). Met on the rail (this test,
-/// about 40 s); on the 1.0 m roller the area's R^2 is 0.969 (`issue_target_on_the_roller`,
-/// ignored). At 128 x 128 (R^2 area / p_max):
+/// about 30 s) and on the 1.0 m roller (`issue_target_on_the_roller`). At 128 x 128 (R^2 area
+/// / p_max; before the strips' lengths were refined, the EKP's were 0.981 / 0.986 and 0.969 /
+/// 0.988):
 ///
 /// | | rail, all 63 | 1.0 m roller, all 63 |
 /// |---|---|---|
-/// | EKP (default: elastic refinement, `ekp::refine`) | **0.981 / 0.986** | 0.969 / 0.988 |
+/// | EKP (default: elastic refinement, `ekp::refine`) | **1.000 / 0.991** | **0.999 / 0.993** |
 /// | EKP unrefined (the thesis', Hertzian crest pressure) | 0.919 / 0.823 | 0.918 / 0.831 |
 /// | unrefined, with (3.22) as printed | 0.926 / 0.675 | 0.924 / 0.680 |
 /// | KP | 0.912 / 0.319 | 0.896 / 0.180 |
 ///
-/// The refinement's largest errors: the Split windows at dy 5 mm and 120 kN, whose exact
-/// patch joins tread and flange root (area -18 to -20 %), the joined two-crest patches at
-/// dy 0 on the rollers (+8 to +12 %, as before the refinement), and the flange-root patch that
-/// the merged window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on the roller
-/// (p_max -19 % and -22 %). What follows is of the unrefined EKP.
+/// The refinement's largest errors: every area within 4.3 % (the largest at dy 5 mm, where
+/// two patches keep the KP's strip lengths); p_max: the flange-root patch that the merged
+/// window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on the roller (-20 % and
+/// -22 %), the two-patch windows at dy 5 mm, 25 mrad (+4 to +6 %). What follows is of the
+/// unrefined EKP.
 ///
 /// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
 /// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702 and
@@ -744,9 +745,8 @@ fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     issue_target(Surface::Rail);
 }
 
-/// The same target on the 1.0 m roller: p_max is met (0.988), the area is not (0.969).
+/// The same target on the 1.0 m roller (measured 0.999 / 0.993).
 #[test]
-#[ignore = "issue 3 point 8 on the roller: the area R^2 is 0.969 (see issue_target_ekp_r2_area_0_98_p_max_0_93); a minute"]
 fn issue_target_on_the_roller() {
     issue_target(ROLLER);
 }

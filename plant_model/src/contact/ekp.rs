@@ -344,6 +344,16 @@ impl Yawed {
         phi(x).0.min(0.0)
     }
 
+    /// The left side of (3.10) on the strip at y, at x: `z_w(x) + z_r(x, y) - z_r(0, y)`, the
+    /// wheel's rolling circle (3.4) clamped at half its radius as [`Yawed::strip_ends`].
+    pub(crate) fn rise(&self, x: f64, y: f64) -> f64 {
+        let rcw = self.sec.r_wheel.linear(y);
+        let xs = x.clamp(-0.5 * rcw, 0.5 * rcw);
+        let (r, _) = self.rail_rolling(xs, y);
+        let (r0, _) = self.rail_rolling(0.0, y);
+        rcw - (rcw * rcw - xs * xs).sqrt() + r - r0
+    }
+
     /// Rail/roller part of the rolling section of the strip at y, at x: `z_r(y0) + h(x0)`,
     /// with (3.5), (3.8) and the roller's rotation (3.9) in closed form, and its x-derivative.
     #[inline]
@@ -877,6 +887,10 @@ const EDGE_STEP: f64 = 0.04;
 /// Steps of the march for an edge at most, and bisections of its bracket.
 const EDGE_MARCH: usize = 60;
 const EDGE_BISECTIONS: usize = 8;
+/// Passes of the elastic refinement's strip lengths ([`refine`]), and the largest factor by
+/// which one pass changes a strip's half-length.
+const LENGTH_PASSES: usize = 4;
+const LENGTH_STEP: f64 = 2.0;
 
 /// The elastic refinement of the patches of one window ([`Resolution::elastic`]), after the
 /// EKP's strips and their p0 at the approach `delta` (the KP's of Steps 1 and 2, or Step 3's
@@ -907,12 +921,27 @@ const EDGE_BISECTIONS: usize = 8;
 ///   press on each other through the same system. The strips' ends keep (3.10) and the
 ///   boundary factor of (3.12) (without it the area's R^2 below falls to 0.977 / 0.953).
 ///
-/// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`):
-/// R^2 of area / p_max 0.981 / 0.986 on the rail and 0.969 / 0.988 on the 1.0 m roller,
-/// where the thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831. On Hertzian sections
-/// (`contact::normal`'s `kp_and_ekp_approach_hertz_on_quadratic_sections`) it keeps the
-/// circle within 0.1 % and is within 3 % on an ellipse of a/b 1.58, whose KP strip lengths
-/// it keeps.
+/// * **Strip lengths**, where the window carries one patch: the KP's lengths (3.10) come from
+///   the same reduced approach as its width, and on a joined tread and flange-root patch they
+///   leave the neck between the two empty (120 kN, dy 5 mm: the exact patch 149 mm^2, the
+///   strips above 122 mm^2). In the contact the displacement falls from a strip's centre by
+///   what the separation rises, `u(x_c) - u(x) = rise(x) - rise(x_c)` (`rise` the left side
+///   of (3.10)). At the two points halfway to its ends, a semi-elliptic strip's drop of u
+///   grows with its peak over its half-length, the separation's rise with the square of it,
+///   so each side's half-length is scaled by `sqrt(drop / rise)` (at most [`LENGTH_STEP`]
+///   either way) and the pressure collocated again, [`LENGTH_PASSES`] times. An empty strip
+///   whose centre the bodies still interpenetrate by `delta - f_width - u > 0` takes (3.10)'s
+///   ends for that interpenetration. Hertz's solution on an ellipse is the rule's fixed point.
+///   Where the window carries two patches (the narrow flange-root patch beside the tread
+///   under yaw) the lengths stay the KP's: there the passes made single strips' peaks jump
+///   (p_max +93 % at 80 kN, dy 5 mm, 50 mrad on the roller).
+///
+/// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`,
+/// 63 cases per surface, 128 x 128): R^2 of area / p_max 1.000 / 0.991 on the rail (0.999 /
+/// 0.990 on Table 3.2's own 36 cases) and 0.999 / 0.993 on the 1.0 m roller, where the
+/// thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831; every area within 4.3 %. On Hertzian
+/// sections (`contact::normal`'s `kp_and_ekp_approach_hertz_on_quadratic_sections`) it
+/// stays within that test's bounds.
 #[allow(clippy::too_many_arguments)]
 fn refine(
     yawed: &mut Yawed,
@@ -1039,7 +1068,72 @@ fn refine(
             ekp_strips(yawed, &iv, mode, delta, res, crest, &mut sets[c]);
         }
     }
-    collocate(yawed, material, delta, sets, p0).unwrap_or_else(|| sets_force(sets, material, p0))
+    let Some(mut force) = collocate(yawed, material, delta, sets, p0) else {
+        return sets_force(sets, material, p0);
+    };
+    // the strips' lengths, where the window carries one patch (module doc of `refine`)
+    if p0[..n_patches].iter().filter(|&&p| p > 0.0).count() != 1 {
+        return force;
+    }
+    let u_at = |sets: &[StripSet], p0: &[f64; MAX_PATCHES], x: f64, y: f64| -> f64 {
+        kappa
+            * (0..n_patches)
+                .filter(|&d| p0[d] > 0.0)
+                .map(|d| p0[d] * sets[d].displacement_integral_at(x, y))
+                .sum::<f64>()
+    };
+    let mut ends: Vec<(usize, usize, f64, f64)> = Vec::new();
+    for _ in 0..LENGTH_PASSES {
+        ends.clear();
+        for c in 0..n_patches {
+            let set = &sets[c];
+            for i in 0..set.n {
+                let y = set.y[i];
+                let (xt, xl) = (set.x_trail[i], set.x_lead[i]);
+                let xc = 0.5 * (xt + xl);
+                let h = 0.5 * (xl - xt);
+                if !(h > 0.0 && set.amp[i] > 0.0) {
+                    // an empty strip whose centre the bodies still interpenetrate: (3.10)'s
+                    // ends for what is left of the interpenetration
+                    let rest = delta - yawed.f_width.value(y) - u_at(sets, p0, xc, y);
+                    if rest > 0.0 {
+                        let (t, l) = yawed.strip_ends(y, rest);
+                        if l > t {
+                            ends.push((c, i, t, l));
+                        }
+                    }
+                    continue;
+                }
+                let uc = u_at(sets, p0, xc, y);
+                let rc = yawed.rise(xc, y);
+                let mut new = [xt, xl];
+                for (k, dir) in [(0usize, -1.0f64), (1, 1.0)] {
+                    // halfway to the end: the displacement's drop from the centre against the
+                    // separation's rise (equal in the contact)
+                    let xh = xc + dir * 0.5 * h;
+                    let du = uc - u_at(sets, p0, xh, y);
+                    let dr = yawed.rise(xh, y) - rc;
+                    if du > 0.0 && dr > 0.0 {
+                        let r = (du / dr).sqrt().clamp(1.0 / LENGTH_STEP, LENGTH_STEP);
+                        new[k] = xc + dir * h * r;
+                    }
+                }
+                ends.push((c, i, new[0], new[1]));
+            }
+        }
+        for &(c, i, t, l) in &ends {
+            let set = &mut sets[c];
+            set.x_trail[i] = t;
+            set.x_lead[i] = l;
+            // any positive amplitude: collocation sets it
+            set.amp[i] = 1.0;
+        }
+        match collocate(yawed, material, delta, sets, p0) {
+            Some(f) => force = f,
+            None => return sets_force(sets, material, p0),
+        }
+    }
+    force
 }
 
 /// The strips' pressure by collocation ([`refine`]): strip i's peak P_i >= 0 so that the

@@ -1543,17 +1543,16 @@ pub(crate) mod tests {
     /// the pressure (3.11) is self-similar in epsilon, so for a given N its area scales as
     /// epsilon^(2/3) and p_max as epsilon^(-2/3); epsilon = 0.5 reproduces Hertz exactly on a
     /// circular contact (a^2 = R delta). The EKP with its elastic refinement (the default)
-    /// keeps Hertz on the circle (measured -0.10 % / +0.06 %); on the ellipse elongated along
-    /// x it moves the KP patch's lateral edges to the contact condition but keeps the KP's
-    /// strip lengths, which are short there: -1.82 % area, +2.71 % p_max (the thesis' EKP
-    /// +0.85 % / -0.91 %).
+    /// keeps Hertz on the circle (measured -0.12 % / +0.09 %) and, its strip lengths refined
+    /// too, on the ellipse elongated along x (+0.19 % / +0.15 %; the thesis' EKP +0.85 % /
+    /// -0.91 %): Hertz's solution is the refinement's fixed point, so both to 0.3 %.
     #[test]
     fn kp_and_ekp_approach_hertz_on_quadratic_sections() {
         let scale = (EPS_KP / 0.5_f64).powf(2.0 / 3.0);
         // circular (A = B) and elliptic (a/b = 1.58) Hertzian sections
         for (s, tol_ekp, tol_refined) in [
-            (quadratic(1.0e9, R_W, Surface::Rail, 0.0), 0.005, 0.002),
-            (quadratic(1.0, 0.3, Surface::Rail, 0.0), 0.02, 0.03),
+            (quadratic(1.0e9, R_W, Surface::Rail, 0.0), 0.005, 0.003),
+            (quadratic(1.0, 0.3, Surface::Rail, 0.0), 0.02, 0.003),
         ] {
             let (h, _) = solve(NormalModel::Hertz, &s, N);
             let (e, _) = solve_thesis_ekp(&s, N);
@@ -1649,15 +1648,17 @@ pub(crate) mod tests {
     /// The yawed sections (3.4)-(3.10) on the thesis' EKP: symmetric at zero yaw, asymmetric
     /// under yaw, the mirror image under the opposite yaw to rounding. The elastic refinement
     /// keeps the mirror to its edge search's resolution (bisection brackets of 1.6e-4 of the
-    /// width): area and p_max within 1e-3.
+    /// width), which its strip lengths carry into the peak: area within 1e-4 (measured 1.8e-5
+    /// on the rail), p_max within 2e-3 (measured 1.03e-3; 4e-4 before the lengths were
+    /// refined).
     #[test]
     fn yaw_makes_the_ekp_patch_asymmetric_and_its_mirror_mirrors_it() {
         for surface in [Surface::Rail, Surface::Roller { radius: 0.5 }] {
             let (pp, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, 0.04), N);
             let (pm, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, -0.04), N);
             let (a, b) = (&pp[0], &pm[0]);
-            assert!((a.area / b.area - 1.0).abs() < 1e-3, "{surface:?}");
-            assert!((a.p_max / b.p_max - 1.0).abs() < 1e-3, "{surface:?}");
+            assert!((a.area / b.area - 1.0).abs() < 1e-4, "{surface:?}");
+            assert!((a.p_max / b.p_max - 1.0).abs() < 2e-3, "{surface:?}");
             assert!(asymmetry(a) > 0.02 * a.a, "{surface:?}: {}", asymmetry(a));
         }
         let s0 = quadratic(2.0, 0.3, Surface::Rail, 0.0);
