@@ -16,13 +16,18 @@
 //!   positive outwards) at y_th = sigma (b + S), b the tape circle half distance.
 //! * The rail's (or roller's) top is at z = 0; a roller's axis is at z = -(s0 + d_c), along y, at
 //!   x = 0; its radius at the profile point u is s(u) = s0 + d_c - d(u), d the depth of the placed
-//!   rail profile below its top. s0 is the roller's *nominal* radius, the radius of its rolling
-//!   circle at the nominal contact point (the rigid contact of the centred wheelset, y = psi = 0,
-//!   at depth d_c below the top, [`ContactGeometry::nominal_contact_depth`]), just as the wheel's
-//!   r0 is its radius at the tape circle. This is the s0 of (3.31), (3.39) (the roller turns at
-//!   V / s0) and (3.62): with it the centred free-rolling wheelset has xi_x = s/s0 - r/r0 = 0 on
-//!   the rollers as on the rail (Table 3.3, Delta y = 0), and s - s0 is the change of the roller
-//!   radius with the contact position that (3.62) and Section 3.7 speak of.
+//!   rail profile below its top. s0 is the roller's *nominal* radius (section 3.3, "the nominal
+//!   radii of the wheel and roller"): its radius at the nominal point, the profile point under
+//!   the tape circle of the centred wheelset (y = psi = 0), at depth d_c below the top
+//!   ([`ContactGeometry::nominal_contact_depth`]), just as the wheel's nominal radius r0 is its
+//!   radius at the tape circle. This is the s0 of (3.31), (3.39) (the roller turns at V / s0)
+//!   and (3.62), and s - s0 is the change of the roller radius with the contact position that
+//!   (3.62) and Section 3.7 speak of. Like r0 it does not depend on where the contact is: on
+//!   S1002 / UIC60 1:40 the centred contact is conformal (two points, neither under the tape
+//!   circle), and the nominal point is 0.10 mm below its primary point. Table 3.3 fixes this
+//!   choice: its roller longitudinal creepages at dy 3 mm (-0.0022 at s0 1.0 m, -0.0027 at
+//!   0.5 m, against -0.0017 on the rail) imply s - s0 = -0.50 +- 0.05 mm; from the nominal
+//!   point it is -0.55 mm, from the centred contact's primary point it would be -0.65 mm.
 //!
 //! # Method
 //!
@@ -287,8 +292,9 @@ pub struct ContactGeometry {
     b: f64,
     /// Outward position of the placed rail profile's origin from the track centre, m.
     rail_offset: f64,
-    /// Depth d_c of the nominal (centred) contact point below the rail/roller top, m (see the
-    /// module doc): a roller of nominal radius s0 has radius s0 + d_c at its top.
+    /// Depth d_c of the nominal point (under the centred wheelset's tape circle) below the
+    /// rail/roller top, m (see the module doc): a roller of nominal radius s0 has radius
+    /// s0 + d_c at its top.
     nominal_depth: f64,
     /// Wheel profile positions S (m) that split the candidates' regions, decreasing (towards
     /// the flange); unused ones at the profile's inner end.
@@ -347,10 +353,8 @@ impl ContactGeometry {
             splits: [wheel.range().0; NCAND - 1],
         };
         g.splits = g.find_splits()?;
-        // Nominal contact point: the centred wheelset at zero yaw, where rail and roller give the
-        // same rigid contact (section 3.3), so the rail case fixes it for every roller radius.
-        let centred = g.solve(0.0, 0.0, Roll::Equilibrium, Surface::Rail)?;
-        g.nominal_depth = g.rail.z(centred.right.primary().rail_lateral);
+        // the nominal point: the profile point under the centred wheelset's tape circle
+        g.nominal_depth = g.rail.z(g.b - g.rail_offset);
         Ok(g)
     }
 
@@ -390,8 +394,9 @@ impl ContactGeometry {
         Ok(out)
     }
 
-    /// Depth d_c (m) below the rail/roller top of the nominal contact point, the rigid contact of
-    /// the centred wheelset: the roller's radius there is its nominal radius s0 (module doc).
+    /// Depth d_c (m) below the rail/roller top of the nominal point, the profile point under the
+    /// tape circle of the centred wheelset: the roller's radius there is its nominal radius s0
+    /// (module doc).
     pub fn nominal_contact_depth(&self) -> f64 {
         self.nominal_depth
     }

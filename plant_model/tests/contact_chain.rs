@@ -9,11 +9,11 @@
 //! | 0 mm | 0, 0.075        | 0, 0.109                | 0, 0.143                |
 //! | 3 mm | -0.0017, 0.197  | -0.0022, 0.287          | -0.0027, 0.377          |
 //!
-//! Measured here (s0 = the roller radius at the centred contact point, see `geometry.rs`):
-//! dy 3 mm: xi_x -0.001697 / -0.002345 / -0.002992 (-0.2 %, +6.6 %, +10.8 %), xi_z 0.1998 /
-//! 0.2919 / 0.3840 (+1.4 %, +1.7 %, +1.9 %); s - s0 = -0.647 mm against the -0.5 mm the table
-//! implies (the 0.5 m longitudinal creepage is the known gap, see
-//! `table_3_3_roller_0_5_m_longitudinal_creepage_known_gap`).
+//! Measured here (s0 = the roller's radius under the centred wheelset's tape circle, see
+//! `geometry.rs`): dy 3 mm: xi_x -0.001697 / -0.002248 / -0.002799 (-0.2 %, +2.2 %, +3.7 %),
+//! xi_z 0.1998 / 0.2919 / 0.3840 (+1.4 %, +1.7 %, +1.8 %); s - s0 = -0.551 mm against the
+//! -0.50 +- 0.05 mm the table implies (with s0 at the centred contact's primary point it was
+//! -0.647 mm, and the 0.5 m roller's xi_x +10.8 %).
 
 use rig_plant::contact::case::{CaseInput, ContactContext, ContactReport};
 use rig_plant::contact::normal::Discretisation;
@@ -131,7 +131,7 @@ fn expected_creepages(r: &ContactReport, s0: f64) -> (f64, f64) {
 }
 
 /// Table 3.3 at dy = 3 mm (the nearly elliptic, single-point case): spin within 5 % and the
-/// longitudinal creepage within 10 % of the printed values on the rail and the 1.0 m roller;
+/// longitudinal creepage within 10 % of the printed values on every surface;
 /// on every surface the creepages (and so the roller/rail ratios) are exactly those
 /// (3.61)-(3.66) give for the contact angle and radii found.
 #[test]
@@ -176,8 +176,8 @@ fn table_3_3_dy_3_mm() {
             rep.phi_per_m
         );
     }
-    // Longitudinal creepage within 10 % on the rail and the 1.0 m roller.
-    for k in 0..2 {
+    // Longitudinal creepage within 10 % on every surface.
+    for k in 0..3 {
         assert!(
             rel(reps[k].xi_x, printed[k].0) < 0.10,
             "{:?}: xi_x {} vs printed {}",
@@ -229,36 +229,17 @@ fn table_3_3_dy_3_mm() {
     assert!(ds(1) < 0.0 && excess(1) < 0.0);
 }
 
-/// The 0.5 m roller's longitudinal creepage at dy = 3 mm: -0.00299 against the printed
-/// -0.0027 (+10.8 %). The table implies s - s0 = -0.5 +- 0.05 mm; here s - s0 = -0.647 mm
-/// because the nominal (centred) contact point of this geometry lies at delta = 0.024 rad,
-/// 0.089 mm below the roller's crown, while the thesis' centred contact (its printed spin
-/// 0.075 1/m = delta / r0) is at delta = 0.0345 rad, about 0.18 mm below the crown of the
-/// 300 mm head radius. The rail and 1.0 m values pass; this one stays a stated gap.
-///
-/// Evaluated, not adopted: s0 at the load-weighted centre of the centred wheelset's conformal
-/// pair of points. The exact half-space pressure on the merged dy = 0 window (40 / 80 / 120 kN,
-/// 1.0 and 0.5 m rollers) has its centroid 3.0-3.1 mm from the primary point towards the second
-/// one (10.9 mm away, delta 0.063 rad), where delta is about 0.035 rad, the thesis' 0.0345; on
-/// the head's circle through both points (about 0.28 m) that point lies about 0.09 mm deeper,
-/// so s0 would be 0.09 mm smaller and xi_x here about -0.0028 (+4 %). The thesis defines s0 only
-/// as the roller's nominal radius ((3.31), the roller turning at V / s0, a constant of the rig);
-/// a load-weighted definition would make it depend on the normal solution and the load.
-#[test]
-#[ignore = "known gap of 0.8 % beyond the 10 % band: the centred contact point differs from the thesis'"]
-fn table_3_3_roller_0_5_m_longitudinal_creepage_known_gap() {
-    let rep = sec37("ekp", "3", Surface3::Roller05);
-    assert!(rel(rep.xi_x, -0.0027) < 0.10, "xi_x {}", rep.xi_x);
-}
-
 /// Table 3.3 at dy = 0. The centred S1002 / UIC60 1:40 contact is conformal: the geometry finds
 /// two points within a few um of separation (delta 0.024 and 0.063 rad) that share the load,
 /// and the thesis' single "highly non-elliptic" patch spans both; its printed spin
 /// 0.075 1/m = delta / r0 implies delta = 0.0345 rad, between the two. The spin of either
 /// point is therefore not compared with the printed value. What is asserted: the printed
 /// delta lies between the two contact angles found; xi_x (printed 0 on all three surfaces) is
-/// the same on the rail and the rollers because s = s0 at the nominal point by definition,
-/// and equals 1 - r/r0, small (|r - r0| < 0.2 mm); the spin ratios are exactly
+/// 1 - r/r0 on the rail, small (|r - r0| < 0.2 mm), and on the rollers larger by
+/// (s - s0) / s0, the height of the contact point above the nominal point under the tape
+/// circle (under 0.2 mm, measured 0.10 mm: xi_x 2.0e-4 / 3.0e-4 / 4.0e-4 on the rail and the
+/// 1.0 / 0.5 m rollers, the thesis' centred contact lying under the tape circle, where its
+/// printed spin puts it: delta 0.0345 rad); the spin ratios are exactly
 /// 1 + r0/s0 (zero roll at the centred position), which the printed ratios
 /// 0.109/0.075 and 0.143/0.075 confirm to their rounding.
 #[test]
@@ -290,10 +271,20 @@ fn table_3_3_dy_0() {
             SURFACES[k], rep.xi_x, rep.phi_per_m, printed_spin[k]
         );
         if s0.is_finite() {
-            let s = rep.roller_radius_at_contact_m.unwrap();
-            assert!((s - s0).abs() < 1e-12, "nominal point: s {s} = s0 {s0}");
+            // the contact point lies above the nominal point under the tape circle, as the
+            // wheel's lies inside its tape circle (|r - r0| < 0.2 mm): by less than 0.2 mm, the
+            // same on both rollers (the same profile point), and the rollers' xi_x exceeds the
+            // rail's by (s - s0) / s0 ((3.62))
+            let ds = rep.roller_radius_at_contact_m.unwrap() - s0;
+            let ds1 = reps[1].roller_radius_at_contact_m.unwrap() - SURFACES[1].s0();
+            assert!(ds > 0.0 && ds < 2e-4, "s - s0 {ds}");
+            assert!((ds - ds1).abs() < 1e-12, "s - s0 {ds} vs {ds1}");
+            assert!(
+                (rep.xi_x - rail.xi_x - ds / s0).abs() < 1e-12,
+                "xi_x {}",
+                rep.xi_x
+            );
         }
-        assert!((rep.xi_x - rail.xi_x).abs() < 1e-12, "xi_x {}", rep.xi_x);
         let (ex, ez) = expected_creepages(rep, s0);
         assert!((rep.xi_x - ex).abs() < 1e-12);
         assert!(rel(rep.phi_per_m, ez) < 1e-9);
