@@ -2449,20 +2449,21 @@ pub(crate) mod tests {
                 rows.push((y, k, t, spin, xi_x, xi_z[k]));
             }
         }
-        // dy = 3 mm: spin within 5 % on all three surfaces, rail longitudinal within 10 %.
-        // (Measured: +1.6 %, +1.8 %, +2.0 %; rail xi_x -0.00170. The roller xi_x comes out
-        // -0.00234 / -0.00299 against the printed -0.0022 / -0.0027: s - s0 = -0.65 mm here (s0
-        // at the nominal, centred contact point) against the -0.5 mm the table implies; see
-        // tests/contact_chain.rs.)
+        // dy = 3 mm: spin within 5 % and longitudinal within 10 % on all three surfaces.
+        // (Measured: spin +1.6 %, +1.8 %, +2.0 %; xi_x -0.00170 / -0.00225 / -0.00280 against
+        // the printed -0.0017 / -0.0022 / -0.0027: s - s0 = -0.55 mm, s0 under the tape circle;
+        // see tests/contact_chain.rs.)
+        let printed_xi_x = [-0.0017, -0.0022, -0.0027];
         for (y, k, _, spin, xi_x, printed) in &rows {
             if *y > 0.0 {
                 assert!(
                     (spin / printed - 1.0).abs() < 0.05,
                     "spin {spin} vs {printed} (surface {k})"
                 );
-                if *k == 0 {
-                    assert!((xi_x / -0.0017 - 1.0).abs() < 0.1, "xi_x {xi_x}");
-                }
+                assert!(
+                    (xi_x / printed_xi_x[*k] - 1.0).abs() < 0.1,
+                    "xi_x {xi_x} (surface {k})"
+                );
             }
         }
         // dy = 0: the centred S1002/UIC60 1:40 contact is conformal: two minima 8 um apart in
