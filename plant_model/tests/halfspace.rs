@@ -636,7 +636,7 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.915 / 0.316,
 /// the unrefined EKP 0.914 / 0.818, unrefined with (3.22) 0.921 / 0.674, and on the 57 cases
 /// of one contact angle the unrefined EKP 0.910 / 0.938 against (3.22) 0.917 / 0.547; the EKP
-/// with its elastic refinement (the default) 0.999 / 0.992, and 0.999 / 1.000 on one contact
+/// with its elastic refinement (the default) 0.999 / 0.993, and 0.999 / 1.000 on one contact
 /// angle; at 128 x 128 see `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9
 /// for KP and the unrefined EKP and 0.4 above Hertz; the unrefined EKP's p_max R^2 0.12 above
 /// the KP's; the Hertzian crest's p_max R^2 0.1 above (3.22)'s on all cases and, on the cases
@@ -702,16 +702,17 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 ///
 /// | | rail, all 63 | 1.0 m roller, all 63 |
 /// |---|---|---|
-/// | EKP (default: elastic refinement, `ekp::refine`) | **1.000 / 0.991** | **0.999 / 0.993** |
+/// | EKP (default: elastic refinement, `ekp::refine`) | **1.000 / 0.992** | **1.000 / 0.992** |
 /// | EKP unrefined (the thesis', Hertzian crest pressure) | 0.919 / 0.823 | 0.918 / 0.831 |
 /// | unrefined, with (3.22) as printed | 0.926 / 0.675 | 0.924 / 0.680 |
 /// | KP | 0.912 / 0.319 | 0.896 / 0.180 |
 ///
-/// The refinement's largest errors: every area within 4.3 % (the largest at dy 5 mm, where
-/// two patches keep the KP's strip lengths); p_max: the flange-root patch that the merged
-/// window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on the roller (-20 % and
-/// -22 %), the two-patch windows at dy 5 mm, 25 mrad (+4 to +6 %). What follows is of the
-/// unrefined EKP.
+/// The refinement's largest errors: every area within 1.8 % (the largest at dy 5 mm, 25 mrad,
+/// where the narrow flange-root patch keeps the KP's strip lengths); p_max: the flange-root
+/// patch that the merged window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on
+/// the roller (-20 % and -22 %), the two-patch windows at dy 5 mm, 25 mrad (+3 to +6 %). On
+/// Table 3.2's own 36 cases (dy -1, 0, 1, 5 mm) 0.999 / 0.990 and 0.999 / 0.992. What
+/// follows is of the unrefined EKP.
 ///
 /// (the thesis reports 0.96 / 0.91 against CONTACT). Before separate patches pressed on each
 /// other through the half-space (`kp::sets_force`) the EKP gave 0.918 / 0.702 and
@@ -745,7 +746,7 @@ fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     issue_target(Surface::Rail);
 }
 
-/// The same target on the 1.0 m roller (measured 0.999 / 0.993).
+/// The same target on the 1.0 m roller (measured 1.000 / 0.992).
 #[test]
 fn issue_target_on_the_roller() {
     issue_target(ROLLER);
@@ -809,5 +810,34 @@ fn roller_area_reductions_follow_the_exact_solution() {
             100.0 * r
         );
         assert!(e > 0.0 && r > 0.0 && (e - r).abs() < 0.03, "{e} {r}");
+    }
+}
+
+/// Flange contact (the steep flange, contact angle about 1.2 rad, a patch about 1 mm wide and
+/// 20 mm long) against the exact solution at 128 x 128: the EKP's area within 10 % and p_max
+/// within 15 % (measured -5.2 / +11.7 %, +2.9 / -0.3 %, +0.8 / +1.9 %). On such patches the
+/// refinement keeps the KP's strip lengths (`ekp::refine`): refining them there gave p_max
+/// +175 %, +230 % and +327 % on these cases.
+#[test]
+fn flange_contact_follows_the_exact_solution() {
+    for (force, dy_mm, yaw_mrad, surface) in [
+        (31.8e3, 6.71, -5.8, Surface::Rail),
+        (97.6e3, 6.74, -27.1, Surface::Rail),
+        (33.8e3, 6.89, 26.7, ROLLER),
+    ] {
+        let (s, _) = case_sections(dy_mm * 1e-3, yaw_mrad * 1e-3, surface);
+        let e = solve_sections(&s, force, &STEEL, &ExactOptions::default())
+            .expect("exact solves")
+            .expect("contact");
+        let (area, p_max, _) = model(Column::Model(NormalModel::Ekp), &s, force);
+        let (da, dp) = (area / e.area - 1.0, p_max / e.p_max - 1.0);
+        eprintln!(
+            "{} kN dy {dy_mm} mm yaw {yaw_mrad} mrad {surface:?}: area {:+.1} %, p_max {:+.1} %",
+            force / 1e3,
+            100.0 * da,
+            100.0 * dp
+        );
+        assert!(da.abs() < 0.10, "area {da}");
+        assert!(dp.abs() < 0.15, "p_max {dp}");
     }
 }

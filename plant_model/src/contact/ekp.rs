@@ -891,6 +891,9 @@ const EDGE_BISECTIONS: usize = 8;
 /// which one pass changes a strip's half-length.
 const LENGTH_PASSES: usize = 4;
 const LENGTH_STEP: f64 = 2.0;
+/// The strips' lengths are refined on a patch at least this many times as wide as it is long
+/// ([`refine`]).
+const LENGTH_MIN_ASPECT: f64 = 0.5;
 
 /// The elastic refinement of the patches of one window ([`Resolution::elastic`]), after the
 /// EKP's strips and their p0 at the approach `delta` (the KP's of Steps 1 and 2, or Step 3's
@@ -921,25 +924,30 @@ const LENGTH_STEP: f64 = 2.0;
 ///   press on each other through the same system. The strips' ends keep (3.10) and the
 ///   boundary factor of (3.12) (without it the area's R^2 below falls to 0.977 / 0.953).
 ///
-/// * **Strip lengths**, where the window carries one patch: the KP's lengths (3.10) come from
-///   the same reduced approach as its width, and on a joined tread and flange-root patch they
-///   leave the neck between the two empty (120 kN, dy 5 mm: the exact patch 149 mm^2, the
-///   strips above 122 mm^2). In the contact the displacement falls from a strip's centre by
-///   what the separation rises, `u(x_c) - u(x) = rise(x) - rise(x_c)` (`rise` the left side
-///   of (3.10)). At the two points halfway to its ends, a semi-elliptic strip's drop of u
-///   grows with its peak over its half-length, the separation's rise with the square of it,
-///   so each side's half-length is scaled by `sqrt(drop / rise)` (at most [`LENGTH_STEP`]
-///   either way) and the pressure collocated again, [`LENGTH_PASSES`] times. An empty strip
-///   whose centre the bodies still interpenetrate by `delta - f_width - u > 0` takes (3.10)'s
-///   ends for that interpenetration. Hertz's solution on an ellipse is the rule's fixed point.
-///   Where the window carries two patches (the narrow flange-root patch beside the tread
-///   under yaw) the lengths stay the KP's: there the passes made single strips' peaks jump
-///   (p_max +93 % at 80 kN, dy 5 mm, 50 mrad on the roller).
+/// * **Strip lengths**, on a patch at least [`LENGTH_MIN_ASPECT`] as wide as it is long: the
+///   KP's lengths (3.10) come from the same reduced approach as its width, and on a joined
+///   tread and flange-root patch they leave the neck between the two empty (120 kN, dy 5 mm:
+///   the exact patch 149 mm^2, the strips above 122 mm^2). In the contact the displacement
+///   falls from a strip's centre by what the separation rises, `u(x_c) - u(x) = rise(x) -
+///   rise(x_c)` (`rise` the left side of (3.10)). At the two points halfway to its ends, a
+///   semi-elliptic strip's drop of u grows with its peak over its half-length, the
+///   separation's rise with the square of it, so each side's half-length is scaled by
+///   `sqrt(drop / rise)` (at most [`LENGTH_STEP`] either way) and the pressure collocated
+///   again, [`LENGTH_PASSES`] times. An empty strip whose centre the bodies still
+///   interpenetrate by `delta - f_width - u > 0` takes (3.10)'s ends for that
+///   interpenetration. Hertz's solution on an ellipse is the rule's fixed point. On a patch
+///   much longer than wide the strips are too (50 strips across the 1 mm of a flange contact
+///   21 mm long: 1000 times longer than wide), the collocation at their centres no longer
+///   tells neighbouring strips apart, and the passes alternate long and empty strips (dy
+///   6.7 mm: p_max +175 to +366 %, area -28 to -49 %); the narrow flange-root patch beside
+///   the tread under yaw (2.2 x 8 mm) made single strips' peaks jump (+93 % at 80 kN, dy 5 mm,
+///   50 mrad on the roller). Those patches keep the KP's lengths.
 ///
 /// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`,
-/// 63 cases per surface, 128 x 128): R^2 of area / p_max 1.000 / 0.991 on the rail (0.999 /
-/// 0.990 on Table 3.2's own 36 cases) and 0.999 / 0.993 on the 1.0 m roller, where the
-/// thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831; every area within 4.3 %. On Hertzian
+/// 63 cases per surface, 128 x 128): R^2 of area / p_max 1.000 / 0.992 on the rail (0.999 /
+/// 0.990 on Table 3.2's own 36 cases) and 1.000 / 0.992 on the 1.0 m roller, where the
+/// thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831; every area within 1.8 %. On flange
+/// contact (dy 6.7-6.9 mm) within 12 % (`flange_contact_follows_the_exact_solution`). On Hertzian
 /// sections (`contact::normal`'s `kp_and_ekp_approach_hertz_on_quadratic_sections`) it
 /// stays within that test's bounds.
 #[allow(clippy::too_many_arguments)]
@@ -1071,8 +1079,20 @@ fn refine(
     let Some(mut force) = collocate(yawed, material, delta, sets, p0) else {
         return sets_force(sets, material, p0);
     };
-    // the strips' lengths, where the window carries one patch (module doc of `refine`)
-    if p0[..n_patches].iter().filter(|&&p| p > 0.0).count() != 1 {
+    // the strips' lengths, on the patches at least LENGTH_MIN_ASPECT as wide as long (module
+    // doc of `refine`)
+    let mut refined = [false; MAX_PATCHES];
+    for (c, set) in sets.iter().enumerate() {
+        let loaded = || (0..set.n).filter(|&i| set.amp[i] > 0.0);
+        if let (Some(a), Some(b)) = (loaded().next(), loaded().next_back()) {
+            let width = set.y[b] - set.y[a] + set.dy;
+            let length = loaded()
+                .map(|i| set.x_lead[i] - set.x_trail[i])
+                .fold(0.0, f64::max);
+            refined[c] = width >= LENGTH_MIN_ASPECT * length;
+        }
+    }
+    if !refined.iter().any(|&r| r) {
         return force;
     }
     let u_at = |sets: &[StripSet], p0: &[f64; MAX_PATCHES], x: f64, y: f64| -> f64 {
@@ -1086,6 +1106,9 @@ fn refine(
     for _ in 0..LENGTH_PASSES {
         ends.clear();
         for c in 0..n_patches {
+            if !refined[c] {
+                continue;
+            }
             let set = &sets[c];
             for i in 0..set.n {
                 let y = set.y[i];
