@@ -636,7 +636,7 @@ fn exact_solver_converges_on_an_s1002_case() {
 /// Measured (rail, R^2 area / p_max): at 64 x 64 Hertz 0.462 / 0.356, KP 0.915 / 0.316,
 /// the unrefined EKP 0.914 / 0.818, unrefined with (3.22) 0.921 / 0.674, and on the 57 cases
 /// of one contact angle the unrefined EKP 0.910 / 0.938 against (3.22) 0.917 / 0.547; the EKP
-/// with its elastic refinement (the default) 0.999 / 0.993, and 0.999 / 1.000 on one contact
+/// with its elastic refinement (the default) 0.999 / 0.992, and 0.999 / 1.000 on one contact
 /// angle; at 128 x 128 see `issue_target_ekp_r2_area_0_98_p_max_0_93`. Bounds: area R^2 > 0.9
 /// for KP and the unrefined EKP and 0.4 above Hertz; the unrefined EKP's p_max R^2 0.12 above
 /// the KP's; the Hertzian crest's p_max R^2 0.1 above (3.22)'s on all cases and, on the cases
@@ -702,13 +702,13 @@ fn assert_rig_contact_is_the_ekp(rows: &[Row]) {
 ///
 /// | | rail, all 63 | 1.0 m roller, all 63 |
 /// |---|---|---|
-/// | EKP (default: elastic refinement, `ekp::refine`) | **1.000 / 0.992** | **1.000 / 0.992** |
+/// | EKP (default: elastic refinement, `ekp::refine`) | **1.000 / 0.991** | **0.999 / 0.993** |
 /// | EKP unrefined (the thesis', Hertzian crest pressure) | 0.919 / 0.823 | 0.918 / 0.831 |
 /// | unrefined, with (3.22) as printed | 0.926 / 0.675 | 0.924 / 0.680 |
 /// | KP | 0.912 / 0.319 | 0.896 / 0.180 |
 ///
-/// The refinement's largest errors: every area within 1.8 % (the largest at dy 5 mm, 25 mrad,
-/// where the narrow flange-root patch keeps the KP's strip lengths); p_max: the flange-root
+/// The refinement's largest errors: every area within 4.3 % (the largest at dy 5 mm, where
+/// the two-patch windows keep the KP's strip lengths); p_max: the flange-root
 /// patch that the merged window misses at 40 kN dy 5 mm, 25 mrad on the rail and 50 mrad on
 /// the roller (-20 % and -22 %), the two-patch windows at dy 5 mm, 25 mrad (+3 to +6 %). On
 /// Table 3.2's own 36 cases (dy -1, 0, 1, 5 mm) 0.999 / 0.990 and 0.999 / 0.992. What
@@ -746,7 +746,7 @@ fn issue_target_ekp_r2_area_0_98_p_max_0_93() {
     issue_target(Surface::Rail);
 }
 
-/// The same target on the 1.0 m roller (measured 1.000 / 0.992).
+/// The same target on the 1.0 m roller (measured 0.999 / 0.993).
 #[test]
 fn issue_target_on_the_roller() {
     issue_target(ROLLER);
@@ -840,4 +840,69 @@ fn flange_contact_follows_the_exact_solution() {
         assert!(da.abs() < 0.10, "area {da}");
         assert!(dp.abs() < 0.15, "p_max {dp}");
     }
+}
+
+/// Beyond Table 3.2's grid: 60 cases drawn at random (PCG-64, seed 12345) over dy -3..7 mm
+/// (tread, flange root and flange), yaw -60..60 mrad, 20-160 kN, the rail and the 1.0 and
+/// 0.5 m rollers, against the exact solution at 128 x 128. Measured with the refinement:
+/// R^2 area / p_max 0.998 / 0.991 (without the strips' lengths refined 0.982 / 0.988; with
+/// them refined on every patch, also the flange contacts, p_max R^2 was negative). One case
+/// has no reference (its exact contact leaves the window). About 60 s.
+#[test]
+#[ignore = "60 exact solutions, about 60 s: cargo test -p rig-plant --test halfspace --release -- --ignored --nocapture random_cases"]
+fn random_cases_against_exact() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Uniform};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(12345);
+    let u = Uniform::new(0.0, 1.0).expect("range");
+    let (mut ex_a, mut ex_p, mut ekp_a, mut ekp_p) = (vec![], vec![], vec![], vec![]);
+    let mut skipped = 0;
+    for _ in 0..60 {
+        let mut draw = || u.sample(&mut rng);
+        let dy_mm = -3.0 + 10.0 * draw();
+        let yaw_mrad = -60.0 + 120.0 * draw();
+        let force = (20.0 + 140.0 * draw()) * 1e3;
+        let pick = draw();
+        let surface = if pick < 0.4 {
+            Surface::Rail
+        } else if pick < 0.7 {
+            ROLLER
+        } else {
+            Surface::Roller { radius: 0.5 }
+        };
+        let (s, _) = case_sections(dy_mm * 1e-3, yaw_mrad * 1e-3, surface);
+        // a case whose exact contact runs out of the sections' window has no reference
+        let e = match solve_sections(&s, force, &STEEL, &ExactOptions::default()) {
+            Ok(Some(e)) => e,
+            other => {
+                eprintln!("dy {dy_mm:+5.2} mm yaw {yaw_mrad:+6.1} mrad: no reference ({other:?})");
+                skipped += 1;
+                continue;
+            }
+        };
+        let (area, p_max, n) = model(Column::Model(NormalModel::Ekp), &s, force);
+        eprintln!(
+            "dy {dy_mm:+5.2} mm yaw {yaw_mrad:+6.1} mrad {:5.1} kN {surface:?}: exact {:6.1} mm^2 \
+             {:5.0} MPa n {} | EKP {:6.1} {:5.0} n {n} | {:+6.1} % {:+6.1} %",
+            force / 1e3,
+            e.area * 1e6,
+            e.p_max * 1e-6,
+            e.n_patches(),
+            area * 1e6,
+            p_max * 1e-6,
+            100.0 * (area / e.area - 1.0),
+            100.0 * (p_max / e.p_max - 1.0)
+        );
+        ex_a.push(e.area);
+        ex_p.push(e.p_max);
+        ekp_a.push(area);
+        ekp_p.push(p_max);
+    }
+    let (ra, rp) = (r_squared(&ex_a, &ekp_a), r_squared(&ex_p, &ekp_p));
+    eprintln!(
+        "random cases: EKP R^2 area {ra:.4}, p_max {rp:.4} over {} ({skipped} without a reference)",
+        ex_a.len()
+    );
+    assert!(skipped <= 6, "{skipped} cases without a reference");
+    assert!(ra >= 0.98 && rp >= 0.93, "{ra} {rp}");
 }

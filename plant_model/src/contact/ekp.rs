@@ -924,7 +924,8 @@ const LENGTH_MIN_ASPECT: f64 = 0.5;
 ///   press on each other through the same system. The strips' ends keep (3.10) and the
 ///   boundary factor of (3.12) (without it the area's R^2 below falls to 0.977 / 0.953).
 ///
-/// * **Strip lengths**, on a patch at least [`LENGTH_MIN_ASPECT`] as wide as it is long: the
+/// * **Strip lengths**, where the window carries one patch and it is at least
+///   [`LENGTH_MIN_ASPECT`] as wide as it is long: the
 ///   KP's lengths (3.10) come from the same reduced approach as its width, and on a joined
 ///   tread and flange-root patch they leave the neck between the two empty (120 kN, dy 5 mm:
 ///   the exact patch 149 mm^2, the strips above 122 mm^2). In the contact the displacement
@@ -939,15 +940,19 @@ const LENGTH_MIN_ASPECT: f64 = 0.5;
 ///   much longer than wide the strips are too (50 strips across the 1 mm of a flange contact
 ///   21 mm long: 1000 times longer than wide), the collocation at their centres no longer
 ///   tells neighbouring strips apart, and the passes alternate long and empty strips (dy
-///   6.7 mm: p_max +175 to +366 %, area -28 to -49 %); the narrow flange-root patch beside
-///   the tread under yaw (2.2 x 8 mm) made single strips' peaks jump (+93 % at 80 kN, dy 5 mm,
-///   50 mrad on the roller). Those patches keep the KP's lengths.
+///   6.7 mm: p_max +175 to +366 %, area -28 to -49 %). Beside the narrow flange-root patch
+///   of a two-patch window (2.2 x 8 mm under yaw) single strips' peaks jumped, in that patch
+///   (+93 % at 80 kN, dy 5 mm, 50 mrad on the roller) or, with only the tread patch refined,
+///   through the joint collocation (+30 % at 105 kN, dy 4.9 mm, -43 mrad). Those patches and
+///   windows keep the KP's lengths.
 ///
 /// Against the exact half-space solution on the Table 3.2-type set (`tests/halfspace.rs`,
-/// 63 cases per surface, 128 x 128): R^2 of area / p_max 1.000 / 0.992 on the rail (0.999 /
-/// 0.990 on Table 3.2's own 36 cases) and 1.000 / 0.992 on the 1.0 m roller, where the
-/// thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831; every area within 1.8 %. On flange
-/// contact (dy 6.7-6.9 mm) within 12 % (`flange_contact_follows_the_exact_solution`). On Hertzian
+/// 63 cases per surface, 128 x 128): R^2 of area / p_max 1.000 / 0.991 on the rail (0.999 /
+/// 0.990 on Table 3.2's own 36 cases) and 0.999 / 0.993 on the 1.0 m roller, where the
+/// thesis' EKP gives 0.919 / 0.823 and 0.918 / 0.831; every area within 4.3 %. On flange
+/// contact (dy 6.7-6.9 mm) within 12 % (`flange_contact_follows_the_exact_solution`); on 60
+/// random cases over dy -3..7 mm, yaw +-60 mrad, 20-160 kN and three surfaces
+/// (`random_cases_against_exact`) 0.998 / 0.990. On Hertzian
 /// sections (`contact::normal`'s `kp_and_ekp_approach_hertz_on_quadratic_sections`) it
 /// stays within that test's bounds.
 #[allow(clippy::too_many_arguments)]
@@ -1079,8 +1084,11 @@ fn refine(
     let Some(mut force) = collocate(yawed, material, delta, sets, p0) else {
         return sets_force(sets, material, p0);
     };
-    // the strips' lengths, on the patches at least LENGTH_MIN_ASPECT as wide as long (module
-    // doc of `refine`)
+    // the strips' lengths, where the window carries one patch and it is at least
+    // LENGTH_MIN_ASPECT as wide as long (module doc of `refine`)
+    if p0[..n_patches].iter().filter(|&&p| p > 0.0).count() != 1 {
+        return force;
+    }
     let mut refined = [false; MAX_PATCHES];
     for (c, set) in sets.iter().enumerate() {
         let loaded = || (0..set.n).filter(|&i| set.amp[i] > 0.0);
