@@ -10,11 +10,13 @@
 //!   stays selectable through [`solve_with`]);
 //! * at the analysis resolution ([`Resolution::ANALYSIS`], what [`solve`] and `rig contact`
 //!   use) the patches are refined on the half-space ([`refine`]): their
-//!   lateral edges where the contact condition `f + u = delta` puts them and the strips'
-//!   pressure by collocation. Against the exact solution on the Table 3.2-type set it takes
-//!   R^2 of area / p_max from 0.92 / 0.82 to 0.98 / 0.98 on the rail (`tests/halfspace.rs`).
-//!   It costs 12-150 ms per solve against 0.05-0.3 ms, so the plants' real-time and full
-//!   resolutions ([`Resolution::REALTIME`], [`Resolution::FULL`]) run the EKP as the thesis.
+//!   lateral edges where the contact condition `f + u = delta` puts them, the strips'
+//!   pressure by collocation and, on a one-patch window, the strips' lengths by the same
+//!   condition. Against the exact solution on the Table 3.2-type set it takes R^2 of area /
+//!   p_max from 0.92 / 0.82 to 1.00 / 0.99 on the rail and the 1.0 m roller
+//!   (`tests/halfspace.rs`). It costs 57-144 ms per solve against 0.05-0.3 ms, so the plants'
+//!   real-time and full resolutions ([`Resolution::REALTIME`], [`Resolution::FULL`]) run the
+//!   EKP as the thesis.
 //!
 //! Frame: O x y z is O x0 y0 z0 turned about z0 by psi; a point (x, y) of the contact plane lies
 //! on the rail/roller at `x0 = x cos psi - y sin psi`, `y0 = x sin psi + y cos psi`. All section

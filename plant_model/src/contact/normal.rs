@@ -186,7 +186,8 @@ pub struct Resolution {
     pub elements: usize,
     pub force_tol: f64,
     /// The EKP's elastic refinement of its patches (`ekp::refine`): their lateral extent
-    /// from the contact condition on the half-space and the strips' pressure by collocation.
+    /// from the contact condition on the half-space, the strips' pressure by collocation and,
+    /// on a one-patch window's patch at least half as wide as long, the strips' lengths.
     /// Allocates (a dense solve over the strips): the plants refuse it
     /// (`rig::mechanics::CoreOptions::build`).
     pub elastic: bool,
