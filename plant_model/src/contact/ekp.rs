@@ -886,9 +886,10 @@ const ELASTIC_PASSES: usize = 3;
 const EDGE_RELAXATION: f64 = 0.5;
 /// Step of the march for an edge, of the patch's width.
 const EDGE_STEP: f64 = 0.04;
-/// Steps of the march for an edge at most, and bisections of its bracket.
+/// Steps of the march for an edge at most, and bisections of its bracket (to 0.04 / 2^12 =
+/// 1e-5 of the width: the refined patch's mirror under +-yaw, see `contact::normal`'s tests).
 const EDGE_MARCH: usize = 60;
-const EDGE_BISECTIONS: usize = 8;
+const EDGE_BISECTIONS: usize = 12;
 /// Passes of the elastic refinement's strip lengths ([`refine`]), and the largest factor by
 /// which one pass changes a strip's half-length.
 const LENGTH_PASSES: usize = 4;

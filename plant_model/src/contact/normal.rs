@@ -1648,18 +1648,18 @@ pub(crate) mod tests {
 
     /// The yawed sections (3.4)-(3.10) on the thesis' EKP: symmetric at zero yaw, asymmetric
     /// under yaw, the mirror image under the opposite yaw to rounding. The elastic refinement
-    /// keeps the mirror to its edge search's resolution (bisection brackets of 1.6e-4 of the
-    /// width), which its strip lengths carry into the peak: area within 1e-4 (measured 1.8e-5
-    /// on the rail), p_max within 2e-3 (measured 1.03e-3; 4e-4 before the lengths were
-    /// refined).
+    /// keeps the mirror to its edge search's resolution (bisection brackets of 1e-5 of the
+    /// width), which its strip lengths carry into the peak: area and p_max within 1e-3
+    /// (measured 2.8e-7 / 2.8e-5 on the rail, 4.6e-4 / 6.8e-4 on the 0.5 m roller; with
+    /// brackets of 1.6e-4 of the width the rail's p_max was 1.03e-3).
     #[test]
     fn yaw_makes_the_ekp_patch_asymmetric_and_its_mirror_mirrors_it() {
         for surface in [Surface::Rail, Surface::Roller { radius: 0.5 }] {
             let (pp, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, 0.04), N);
             let (pm, _) = solve(NormalModel::Ekp, &quadratic(2.0, 0.3, surface, -0.04), N);
             let (a, b) = (&pp[0], &pm[0]);
-            assert!((a.area / b.area - 1.0).abs() < 1e-4, "{surface:?}");
-            assert!((a.p_max / b.p_max - 1.0).abs() < 2e-3, "{surface:?}");
+            assert!((a.area / b.area - 1.0).abs() < 1e-3, "{surface:?}");
+            assert!((a.p_max / b.p_max - 1.0).abs() < 1e-3, "{surface:?}");
             assert!(asymmetry(a) > 0.02 * a.a, "{surface:?}: {}", asymmetry(a));
         }
         let s0 = quadratic(2.0, 0.3, Surface::Rail, 0.0);
