@@ -16,6 +16,7 @@ pub mod rig;
 pub mod sensors;
 pub mod setup;
 pub mod track;
+pub mod track_bogie;
 pub mod track_plant;
 
 pub use contact::{LocalSections, Patch, Surface};

@@ -666,7 +666,15 @@ pub struct TrackRun {
 impl TrackRun {
     /// The track state at time t (s). Allocation-free.
     pub fn at(&self, t: f64) -> TrackState {
-        let s = self.profile.distance_at(t);
+        self.at_offset(t, 0.0)
+    }
+
+    /// The track state at time t (s) of a point `ds` (m) ahead of the run's position s(t) along
+    /// the track (behind it for `ds < 0`), moving with it: its distance s(t) + ds, the same speed
+    /// and acceleration, the layout's geometry and quasi-static quantities there (the wheelsets
+    /// and the frame of a bogie). Allocation-free.
+    pub fn at_offset(&self, t: f64, ds: f64) -> TrackState {
+        let s = self.profile.distance_at(t) + ds;
         let v = self.profile.speed_at(t);
         let a = self.profile.accel_at(t);
         let point = self.layout.at(s);

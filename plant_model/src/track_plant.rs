@@ -26,7 +26,8 @@
 //! * in yaw: a yaw spring and damper (`bogie_yaw_stiffness`, `_damping`, standing for the other
 //!   wheelset of the bogie and the secondary yaw restraint) towards the yaw a bogie frame has at
 //!   its leading axle in a curve, `-a kappa` relative to the local tangent (a =
-//!   `semi_wheelbase`): the leading wheelset runs with its front towards the outer rail.
+//!   `semi_wheelbase`): the leading wheelset runs with its front towards the outer rail. The
+//!   bogie with its second wheelset as a body is [`crate::track_bogie`].
 //!
 //! Outputs ([`TrackOutput`]): the six contact forces in the track frame, the angle of attack
 //! (wheelset yaw from the track tangent), the lateral displacement, the normal loads.
@@ -106,6 +107,21 @@ pub struct TrackOutput {
     pub lateral: f64,
     /// Normal loads left, right, N.
     pub normal: [f64; 2],
+}
+
+/// What the track imposes on a body following it at `ts` (module doc): the rails' speed, the
+/// track frame's yaw rate and acceleration, and the body forces per unit mass in the plane of
+/// the rails (`-a_nc_plane`) and normal to it (`-(g cos phi_t - V^2 kappa sin phi_t)`).
+pub(crate) fn environment(ts: &TrackState) -> Environment {
+    let q = &ts.quasi_static;
+    Environment {
+        v_left: ts.speed,
+        v_right: ts.speed,
+        frame_yaw_rate: q.yaw_rate,
+        frame_yaw_acc: ts.yaw_acc,
+        acc_y: -q.a_nc_plane,
+        acc_z: q.gravity_z - q.frame_acc_z,
+    }
 }
 
 /// The wheelset on track (module doc).
@@ -230,20 +246,10 @@ impl TrackPlant {
 
     fn surroundings(&self, s: &[f64; NM], ts: &TrackState) -> (Environment, BogieLoads) {
         let o = &self.options;
-        let q = &ts.quasi_static;
-        let acc_y = -q.a_nc_plane;
-        let acc_z = q.gravity_z - q.frame_acc_z;
-        let env = Environment {
-            v_left: ts.speed,
-            v_right: ts.speed,
-            frame_yaw_rate: q.yaw_rate,
-            frame_yaw_acc: ts.yaw_acc,
-            acc_y,
-            acc_z,
-        };
+        let env = environment(ts);
         let m_c = o.axle_load / G;
-        let f_c = m_c * acc_y;
-        let down = -m_c * acc_z;
+        let f_c = m_c * env.acc_y;
+        let down = -m_c * env.acc_z;
         let psi_ref = -o.semi_wheelbase * ts.point.curvature;
         let loads = BogieLoads {
             down_left: 0.5 * down,

@@ -1,9 +1,11 @@
-//! `RigPlant::step` and `TrackPlant::step` allocate nothing (allocations counted on the test's thread).
+//! `RigPlant::step`, `TrackPlant::step` and `BogiePlant::step` allocate nothing (allocations
+//! counted on the test's thread).
 
 use rig_plant::contact::NormalModel;
 use rig_plant::plant::Commands;
 use rig_plant::rig::{CoreOptions, RigOptions, RigPlant};
 use rig_plant::track::TrackCase;
+use rig_plant::track_bogie::{BogieFrame, BogiePlant};
 use rig_plant::track_plant::{TrackOptions, TrackPlant};
 
 fn grid() -> rig_plant::geometry::TableGrid {
@@ -71,4 +73,13 @@ fn steps_allocate_nothing() {
         }
     });
     assert_eq!(info.count_total, 0, "TrackPlant::step allocated");
+    let frame = BogieFrame::for_rig(&rig, options.semi_wheelbase);
+    let mut b = BogiePlant::new(&rig, case.run().expect("run"), options, frame).expect("bogie");
+    b.step(1e-3);
+    let info = allocation_counter::measure(|| {
+        for _ in 0..200 {
+            std::hint::black_box(b.step(1e-3));
+        }
+    });
+    assert_eq!(info.count_total, 0, "BogiePlant::step allocated");
 }

@@ -8,7 +8,7 @@ use rig_controller::correction::correct::{CorrectionOptions, Method, correct};
 use rig_controller::correction::engine::{Engine, Evaluation};
 use rig_controller::correction::references::{Balance, physical_based};
 use rig_controller::correction::targets::{
-    Component, TargetOptions, Targets, case, simulate, simulate_case,
+    Component, TargetOptions, TargetPlant, Targets, case, simulate, simulate_case,
 };
 use rig_controller::correction::virtual_test::{Response, deviations, run_batch, window};
 use rig_controller::run::BatchRun;
@@ -114,6 +114,9 @@ fn case_5_full_curve_lateral_balance_and_reference_loads() {
         |plant, out| {
             // From 1 s into the full curve on (the entry transient has settled).
             if out.time > t_in + 1.0 && out.time < t_out {
+                let TargetPlant::HalfBogie(plant) = plant else {
+                    panic!("the default targets are the half-bogie's");
+                };
                 let s = plant.state();
                 let q = run.at(out.time).quasi_static;
                 let share = m * q.a_nc_plane;
@@ -636,6 +639,21 @@ fn rig_correct_cli() {
         (
             vec!["--method", "none"],
             "give --case N, --all or --targets FILE.csv",
+        ),
+        (
+            vec!["--case", "5", "--method", "none", "--vehicle", "car"],
+            "[possible values: half-bogie, bogie]",
+        ),
+        (
+            vec![
+                "--targets",
+                "t.csv",
+                "--method",
+                "none",
+                "--vehicle",
+                "bogie",
+            ],
+            "cannot be used with",
         ),
     ] {
         let (code, _, stderr) = cli(&args);

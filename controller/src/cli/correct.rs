@@ -8,7 +8,7 @@ use super::{EXIT_BAD_INPUT, EXIT_FAILURE};
 use crate::correction::correct::{CorrectionOptions, Method, Outcome, correct};
 use crate::correction::engine::{Engine, Evaluation};
 use crate::correction::estimate::{self, Conditions, SweepPoint};
-use crate::correction::targets::{Component, TargetOptions, Targets, simulate};
+use crate::correction::targets::{Component, TargetOptions, Targets, VehicleKind, simulate};
 use rayon::prelude::*;
 use rig_config::LoadedRig;
 use rig_plant::contact::Surface;
@@ -35,6 +35,9 @@ pub struct CorrectArgs {
     /// Targets from another MBS tool (CSV, see `rig targets`).
     #[arg(long)]
     pub targets: Option<PathBuf>,
+    /// Vehicle the cases' targets are simulated with (as `rig targets --vehicle`).
+    #[arg(long, value_enum, default_value_t = VehicleKind::HalfBogie, conflicts_with = "targets")]
+    pub vehicle: VehicleKind,
     /// Correction method.
     #[arg(long, value_enum)]
     pub method: Method,
@@ -319,7 +322,7 @@ fn run_case(
                 Some(tables.rail.clone()),
                 run,
                 c.duration(),
-                &TargetOptions::for_rig(rig),
+                &TargetOptions::for_vehicle(rig, args.vehicle),
                 |_, _| {},
             )
             .map_err(|e| format!("{label}: {e}"))?

@@ -2,7 +2,9 @@
 //! histories of the correction engine (contact forces on both wheels, angle of attack) as CSV.
 
 use super::{EXIT_BAD_INPUT, EXIT_FAILURE};
-use crate::correction::targets::{Component, TargetOptions, Targets, TargetsError, simulate_case};
+use crate::correction::targets::{
+    Component, TargetOptions, Targets, TargetsError, VehicleKind, simulate_case,
+};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -21,6 +23,10 @@ pub struct TargetsArgs {
     /// Sample rate of the target time histories, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
+    /// Vehicle around the wheelset: its half-bogie held by a yaw spring, or a whole bogie with
+    /// a second wheelset (the targets are the leading wheelset's).
+    #[arg(long, value_enum, default_value_t = VehicleKind::HalfBogie)]
+    pub vehicle: VehicleKind,
 }
 
 pub fn run(args: &TargetsArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 {
@@ -28,7 +34,7 @@ pub fn run(args: &TargetsArgs, out: &mut dyn Write, err: &mut dyn Write) -> i32 
         Ok(r) => r,
         Err(code) => return code,
     };
-    let mut opts = TargetOptions::for_rig(&rig);
+    let mut opts = TargetOptions::for_vehicle(&rig, args.vehicle);
     opts.sample_rate_hz = args.rate_hz;
     let targets = match simulate_case(&rig, None, args.case, &opts) {
         Ok(t) => t,

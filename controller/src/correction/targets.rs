@@ -29,6 +29,7 @@ use rig_config::time_history::{csv_reader, numeric_rows, time_increases};
 use rig_plant::geometry::GeometryTable;
 use rig_plant::rig::RigPlantError;
 use rig_plant::track::{TrackCase, TrackError, TrackRun};
+use rig_plant::track_bogie::{BogieFrame, BogiePlant};
 use rig_plant::track_plant::{TrackOptions, TrackOutput, TrackPlant};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -133,17 +134,71 @@ pub struct TargetOptions {
     pub dt: f64,
     /// Vehicle around the wheelset.
     pub track: TrackOptions,
+    /// What holds the wheelset's half-bogie: the whole bogie with its second wheelset, or a yaw
+    /// spring ([`TrackPlant`]).
+    pub vehicle: Vehicle,
+}
+
+/// The vehicle the target wheelset runs in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Vehicle {
+    /// The wheelset's half-bogie held in yaw by a spring towards a bogie frame's yaw at the
+    /// leading axle ([`TrackPlant`]).
+    HalfBogie,
+    /// The leading wheelset of a whole bogie ([`BogiePlant`]).
+    Bogie(BogieFrame),
+}
+
+/// The plant that generates targets.
+pub enum TargetPlant {
+    HalfBogie(Box<TrackPlant>),
+    Bogie(Box<BogiePlant>),
+}
+
+impl TargetPlant {
+    fn step(&mut self, dt: f64) -> TrackOutput {
+        match self {
+            TargetPlant::HalfBogie(p) => p.step(dt),
+            TargetPlant::Bogie(p) => p.step(dt),
+        }
+    }
 }
 
 impl TargetOptions {
-    /// 100 Hz samples of a 1 ms integration, the vehicle of [`TrackOptions::for_rig`].
+    /// 100 Hz samples of a 1 ms integration, the vehicle of [`TrackOptions::for_rig`] around
+    /// the wheelset's half-bogie ([`VehicleKind::HalfBogie`]).
     pub fn for_rig(rig: &LoadedRig) -> TargetOptions {
+        Self::for_vehicle(rig, VehicleKind::HalfBogie)
+    }
+
+    /// [`TargetOptions::for_rig`] with the vehicle `kind`; the bogie's frame is
+    /// [`BogieFrame::for_rig`].
+    pub fn for_vehicle(rig: &LoadedRig, kind: VehicleKind) -> TargetOptions {
+        let track = TrackOptions::for_rig(rig);
         TargetOptions {
             sample_rate_hz: 100.0,
             dt: 1.0e-3,
-            track: TrackOptions::for_rig(rig),
+            track,
+            vehicle: match kind {
+                VehicleKind::HalfBogie => Vehicle::HalfBogie,
+                VehicleKind::Bogie => {
+                    Vehicle::Bogie(BogieFrame::for_rig(rig, track.semi_wheelbase))
+                }
+            },
         }
     }
+}
+
+/// Which vehicle a case of Table 6.1 is simulated with (the `--vehicle` flag).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum VehicleKind {
+    /// The rig's wheelset and half-bogie, the half-bogie held in yaw by a spring towards the
+    /// yaw of a bogie frame at its leading axle ([`TrackPlant`]).
+    #[default]
+    HalfBogie,
+    /// The leading wheelset of a whole bogie: two of the rig's wheelsets under one frame
+    /// ([`BogiePlant`]).
+    Bogie,
 }
 
 /// Case `n` of Table 6.1 (1-15) and its run along the track.
@@ -174,7 +229,7 @@ pub fn simulate(
     run: TrackRun,
     duration: f64,
     options: &TargetOptions,
-    mut inspect: impl FnMut(&TrackPlant, &TrackOutput),
+    mut inspect: impl FnMut(&TargetPlant, &TrackOutput),
 ) -> Result<Targets, TargetsError> {
     let bad = |what, value, expected| TargetsError::Option {
         what,
@@ -196,9 +251,18 @@ pub fn simulate(
     if samples < 2 {
         return Err(bad("duration", duration, "at least two sample periods"));
     }
-    let mut plant = match table {
-        Some(t) => TrackPlant::with_table(rig, t, run, options.track)?,
-        None => TrackPlant::new(rig, run, options.track)?,
+    let o = options.track;
+    let mut plant = match (options.vehicle, table) {
+        (Vehicle::HalfBogie, Some(t)) => {
+            TargetPlant::HalfBogie(Box::new(TrackPlant::with_table(rig, t, run, o)?))
+        }
+        (Vehicle::HalfBogie, None) => {
+            TargetPlant::HalfBogie(Box::new(TrackPlant::new(rig, run, o)?))
+        }
+        (Vehicle::Bogie(f), Some(t)) => {
+            TargetPlant::Bogie(Box::new(BogiePlant::with_table(rig, t, run, o, f)?))
+        }
+        (Vehicle::Bogie(f), None) => TargetPlant::Bogie(Box::new(BogiePlant::new(rig, run, o, f)?)),
     };
     let mut t = Targets::with_capacity(samples as usize);
     for _ in 0..samples {
