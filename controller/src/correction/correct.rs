@@ -67,7 +67,8 @@
 //! virtual tests per case here, where the deviations' near-linear dependence on the factors lets
 //! this one converge in tens):
 //! * the Jacobian d(Delta E_k)/dF_i by forward differences of [`JACOBIAN_STEPS`], its n virtual
-//!   tests in parallel;
+//!   tests in parallel; a backward one where the forward probe's J jumps far above the point's
+//!   (`jumps`: a change of regime within the step);
 //! * the step `(J^T J + lambda diag(J^T J)) dx = -J^T Delta E`, each factor's change within
 //!   [`MAX_STEPS`];
 //! * an accepted step (J lower) updates the Jacobian by Broyden's rank-one formula and lowers
@@ -124,6 +125,20 @@ const SINGULAR_FRACTION: f64 = 1e-9;
 /// (the runs are deterministic) and small enough for their near-linear range; the
 /// differential's 0.2 is a fifth of the physical-based speed difference (5.4.1).
 pub const JACOBIAN_STEPS: [f64; 5] = [0.02, 0.02, 0.05, 0.05, 0.2];
+
+/// Whether a difference probe's J (`probe`, %) has left the neighbourhood of J `at` (%): more
+/// than [`JUMP_RATIO`] times it and [`JUMP_MIN_PCT`] above it. Near the optimum the deviations
+/// can change regime within one step (case 12 of Table 6.1: +2 % on the left vertical
+/// reference at J = 1.8 % gives J = 29.8 %, the rig's wheelset settling in another contact
+/// state), and a difference across that edge is no model of either side; the backward
+/// difference is taken instead when it stays nearer.
+fn jumps(at: f64, probe: f64) -> bool {
+    probe > JUMP_RATIO * at && probe > at + JUMP_MIN_PCT
+}
+
+/// See [`jumps`].
+const JUMP_RATIO: f64 = 4.0;
+const JUMP_MIN_PCT: f64 = 5.0;
 
 /// Largest change of each factor in one step of the optimal correction (the whole step is
 /// shortened in proportion): the model is linear only near the point it was measured at.
@@ -552,17 +567,34 @@ fn jacobian(
         .into_par_iter()
         .map(|i| {
             let mut last = None;
+            let mut jumped: Option<(DVector<f64>, Evaluation)> = None;
             for h in [JACOBIAN_STEPS[i], -JACOBIAN_STEPS[i]] {
                 let mut x = x0.clone();
                 x[i] += h;
                 match engine.evaluate(&with_params(&x)) {
                     Ok(ev) => {
                         progress(opts, engine, &format!("optimal, d/dF{}", i + 1), &ev);
-                        return Ok(((residuals(&ev) - &r0) / h, ev));
+                        let column = (residuals(&ev) - &r0) / h;
+                        if let Some(forward) = jumped {
+                            // Of the two sides, the one that stayed nearer.
+                            return Ok(if ev.j_pct < forward.1.j_pct {
+                                (column, ev)
+                            } else {
+                                forward
+                            });
+                        }
+                        if h > 0.0 && jumps(at.j_pct, ev.j_pct) {
+                            jumped = Some((column, ev));
+                            continue;
+                        }
+                        return Ok((column, ev));
                     }
                     Err(EngineError::EndedEarly { t, cause }) => last = Some((t, cause)),
                     Err(e) => return Err(e),
                 }
+            }
+            if let Some(forward) = jumped {
+                return Ok(forward);
             }
             let (t, cause) = last.expect("two tries");
             Err(EngineError::EndedEarly { t, cause })

@@ -1,8 +1,9 @@
 //! Target time histories of the correction engine (thesis section 6.3, Figure 6.2): the six
 //! wheel-rail contact force components y_k^ref(t), k = 1..6 (vertical, lateral and longitudinal
 //! on the left and right wheel), and the wheelset's angle of attack, of the rig's wheelset running
-//! on track (Table 6.1's cases, [`rig_plant::track_plant::TrackPlant`]) or from another MBS tool
-//! (CSV).
+//! on track (Table 6.1's cases: with its half-bogie, [`rig_plant::track_plant::TrackPlant`], or
+//! as the leading wheelset of a whole bogie, [`rig_plant::track_bogie::BogiePlant`], see
+//! [`VehicleKind`]) or from another MBS tool (CSV).
 //!
 //! Besides the forces a target file carries the running speed V (m/s) and the signed track
 //! curvature kappa (1/m, > 0 for a left-hand curve) at every sample: the physical-based
