@@ -53,7 +53,6 @@
 
 use crate::contact::Surface;
 use crate::geometry::GeometryTable;
-use crate::plant::ContactForces;
 use crate::rig::mechanics::{
     BogieLoads, ContactCore, Eval, Mechanics, NM, OMW, PHB, PHBD, PSB, PSBD, PSW, PSWD, XW, XWD,
     YB, YBD, YW, YWD, ZB, ZBD, rk4,
@@ -217,21 +216,8 @@ impl BogiePlant {
         options: TrackOptions,
         frame: BogieFrame,
     ) -> Result<BogiePlant, RigPlantError> {
-        if table.surface() != Surface::Rail {
-            return Err(RigPlantError::Parameter {
-                name: "geometry table",
-                value: table.surface().nominal_radius(),
-                expected: "built for the rail (infinite radius)",
-            });
-        }
+        options.check(&table)?;
         for (name, v) in [
-            ("axle_load", options.axle_load),
-            ("carbody_height", options.carbody_height),
-            (
-                "secondary_lateral_stiffness",
-                options.secondary_lateral_stiffness,
-            ),
-            ("semi_wheelbase", options.semi_wheelbase),
             ("frame mass", frame.mass),
             ("frame roll inertia", frame.roll_inertia),
             ("frame pitch inertia", frame.pitch_inertia),
@@ -455,25 +441,13 @@ impl BogiePlant {
     }
 
     fn output(&self) -> TrackOutput {
-        let e = &self.last[0];
-        let ts = self.run.at(self.time);
-        let (l, r) = (&e.wheels[0], &e.wheels[1]);
-        TrackOutput {
-            time: self.time,
-            s: ts.s,
-            speed: ts.speed,
-            contact: ContactForces {
-                vertical_left: l.force[2],
-                vertical_right: r.force[2],
-                lateral_left: l.force[1],
-                lateral_right: r.force[1],
-                longitudinal_left: l.force[0],
-                longitudinal_right: r.force[0],
-            },
-            angle_of_attack: self.state[wi(0, PSW)],
-            lateral: self.state[wi(0, YW)],
-            normal: [l.n, r.n],
-        }
+        TrackOutput::of(
+            self.time,
+            &self.run.at(self.time),
+            &self.last[0],
+            self.state[wi(0, YW)],
+            self.state[wi(0, PSW)],
+        )
     }
 }
 

@@ -92,6 +92,32 @@ impl TrackOptions {
     }
 }
 
+impl TrackOptions {
+    /// Refuses a table not built for the rail and a vehicle number of both track plants
+    /// (this one and [`crate::track_bogie::BogiePlant`]) that is not positive and finite.
+    pub(crate) fn check(&self, table: &GeometryTable) -> Result<(), RigPlantError> {
+        if table.surface() != Surface::Rail {
+            return Err(RigPlantError::Parameter {
+                name: "geometry table",
+                value: table.surface().nominal_radius(),
+                expected: "built for the rail (infinite radius)",
+            });
+        }
+        for (name, v) in [
+            ("axle_load", self.axle_load),
+            ("carbody_height", self.carbody_height),
+            (
+                "secondary_lateral_stiffness",
+                self.secondary_lateral_stiffness,
+            ),
+            ("semi_wheelbase", self.semi_wheelbase),
+        ] {
+            check_positive(name, v)?;
+        }
+        Ok(())
+    }
+}
+
 /// What the track plant gives after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TrackOutput {
@@ -107,6 +133,30 @@ pub struct TrackOutput {
     pub lateral: f64,
     /// Normal loads left, right, N.
     pub normal: [f64; 2],
+}
+
+impl TrackOutput {
+    /// The output at `time` of a wheelset at `ts` with the evaluation `e`, lateral displacement
+    /// `y` (m, positive LEFT) and angle of attack `psi` (rad).
+    pub(crate) fn of(time: f64, ts: &TrackState, e: &Eval, y: f64, psi: f64) -> TrackOutput {
+        let (l, r) = (&e.wheels[0], &e.wheels[1]);
+        TrackOutput {
+            time,
+            s: ts.s,
+            speed: ts.speed,
+            contact: ContactForces {
+                vertical_left: l.force[2],
+                vertical_right: r.force[2],
+                lateral_left: l.force[1],
+                lateral_right: r.force[1],
+                longitudinal_left: l.force[0],
+                longitudinal_right: r.force[0],
+            },
+            angle_of_attack: psi,
+            lateral: y,
+            normal: [l.n, r.n],
+        }
+    }
 }
 
 /// What the track imposes on a body following it at `ts` (module doc): the rails' speed, the
@@ -157,25 +207,8 @@ impl TrackPlant {
         run: TrackRun,
         options: TrackOptions,
     ) -> Result<TrackPlant, RigPlantError> {
-        if table.surface() != Surface::Rail {
-            return Err(RigPlantError::Parameter {
-                name: "geometry table",
-                value: table.surface().nominal_radius(),
-                expected: "built for the rail (infinite radius)",
-            });
-        }
-        for (name, v) in [
-            ("axle_load", options.axle_load),
-            ("carbody_height", options.carbody_height),
-            (
-                "secondary_lateral_stiffness",
-                options.secondary_lateral_stiffness,
-            ),
-            ("bogie_yaw_stiffness", options.bogie_yaw_stiffness),
-            ("semi_wheelbase", options.semi_wheelbase),
-        ] {
-            check_positive(name, v)?;
-        }
+        options.check(&table)?;
+        check_positive("bogie_yaw_stiffness", options.bogie_yaw_stiffness)?;
         let p = body_params(rig);
         check_body(&p)?;
         let (core, mech) = options.core.build(rig, p, table)?;
@@ -306,24 +339,12 @@ impl TrackPlant {
     }
 
     fn output(&self) -> TrackOutput {
-        let e = &self.last;
-        let ts = self.run.at(self.time);
-        let (l, r) = (&e.wheels[0], &e.wheels[1]);
-        TrackOutput {
-            time: self.time,
-            s: ts.s,
-            speed: ts.speed,
-            contact: ContactForces {
-                vertical_left: l.force[2],
-                vertical_right: r.force[2],
-                lateral_left: l.force[1],
-                lateral_right: r.force[1],
-                longitudinal_left: l.force[0],
-                longitudinal_right: r.force[0],
-            },
-            angle_of_attack: self.state[PSW],
-            lateral: self.state[YW],
-            normal: [l.n, r.n],
-        }
+        TrackOutput::of(
+            self.time,
+            &self.run.at(self.time),
+            &self.last,
+            self.state[YW],
+            self.state[PSW],
+        )
     }
 }
