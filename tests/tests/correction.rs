@@ -8,7 +8,7 @@ use rig_controller::correction::correct::{CorrectionOptions, Method, correct};
 use rig_controller::correction::engine::{Engine, Evaluation};
 use rig_controller::correction::references::{Balance, physical_based};
 use rig_controller::correction::targets::{
-    Component, TargetOptions, TargetPlant, Targets, case, simulate, simulate_case,
+    Component, TargetOptions, TargetPlant, Targets, VehicleKind, case, simulate, simulate_case,
 };
 use rig_controller::correction::virtual_test::{Response, deviations, run_batch, window};
 use rig_controller::run::BatchRun;
@@ -533,6 +533,48 @@ fn case_10_partial_and_optimal_correction() {
         assert!((0.95..=1.0).contains(&on_rig), "rig {on_rig}");
         assert!(d[0] < 0.0 && d[4] < 0.0 && d[5] < 0.0, "{d:?}");
     });
+}
+
+/// Case 5 with the targets of a whole bogie's leading wheelset (`--vehicle bogie`): that
+/// wheelset runs under-radial, its front turned towards the outer (right) rail of the
+/// left-hand curve (the half-bogie's runs nearly radial: -0.02 mrad), with a larger couple;
+/// the optimal correction reaches J <= 2 % on these targets too.
+#[test]
+fn case_5_bogie_targets_and_optimal_correction() {
+    let rig = differential_rig();
+    let opts = TargetOptions::for_vehicle(&rig, VehicleKind::Bogie);
+    let bogie = simulate_case(&rig, Some(table(Surface::Rail)), 5, &opts).expect("targets");
+    let half = simulate_case(
+        &rig,
+        Some(table(Surface::Rail)),
+        5,
+        &TargetOptions::for_rig(&rig),
+    )
+    .expect("targets");
+    let w = window(&bogie);
+    let aoa = Targets::mean(&bogie.angle_of_attack, w.clone());
+    let couple = |t: &Targets| {
+        Targets::mean(t.force(Component::LongitudinalRight), window(t))
+            - Targets::mean(t.force(Component::LongitudinalLeft), window(t))
+    };
+    eprintln!(
+        "case 5: bogie AoA {:.3} mrad, X_r - X_l {:.0} N (half-bogie {:.3} mrad, {:.0} N)",
+        aoa * 1e3,
+        couple(&bogie),
+        Targets::mean(&half.angle_of_attack, window(&half)) * 1e3,
+        couple(&half)
+    );
+    assert!(aoa < -1e-4, "angle of attack {aoa}");
+    assert!(couple(&bogie) > couple(&half), "couples");
+    let engine =
+        Engine::new(&rig, bogie, roller_table(&rig), RigOptions::default()).expect("engine");
+    let optimal =
+        correct(&engine, Method::Optimal, &CorrectionOptions::default()).expect("optimal");
+    eprintln!(
+        "case 5, bogie targets: optimal J {} % after {} runs",
+        optimal.after.j_pct, optimal.plant_runs
+    );
+    assert!(optimal.after.j_pct <= 2.0, "J {}", optimal.after.j_pct);
 }
 
 /// `rig correct` on targets from a CSV: the test file it writes loads and replays the corrected
