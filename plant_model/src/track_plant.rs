@@ -318,6 +318,7 @@ impl TrackPlant {
             e0 = self.mech.eval(&s, &env, &loads);
         }
         self.mech.n_prev = [e0.wheels[0].n, e0.wheels[1].n];
+        self.mech.prepare_step();
         let n = substeps_for(dt, self.osc_rate, THETA_OSC).max(substeps_for(
             dt,
             self.mech.creep_rate(&e0, f64::INFINITY),
