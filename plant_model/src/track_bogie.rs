@@ -26,8 +26,11 @@
 //!   `z_b = z_f - x_w theta_f`, `phi_b = phi_f - (phi_t(x_w) - phi_t(0))`: the centre line's
 //!   lateral offset y_off and the changes of the tangent's heading psi_t and of the cant angle
 //!   phi_t between centre and wheelset. y_off = int_0^x sin(psi_t(u) - psi_t(0)) du, by
-//!   Simpson's rule on the layout's closed-form heading (exact for a clothoid's heading, which
-//!   is quadratic in s, within a section).
+//!   Simpson's rule on the layout's closed-form heading (within 1e-12 m on a circular curve
+//!   and 1e-9 m on a clothoid, `axle_places_follow_the_layout`). The twist of the track
+//!   between centre and wheelset is taken as a roll of the frame's point (phi_off) only: the
+//!   sideways shift it gives a point above the rails (about 0.2 mm at axle height in a
+//!   transition of case 1) is left out.
 //! * That point's state is the wheelset's half-bogie state of [`Mechanics`], held (not
 //!   integrated: [`Mechanics::clamp_bogie`]); the primary suspension forces it returns act on the
 //!   frame at the axle boxes (x_w, +-b), turned from the wheelset's track frame into the
@@ -41,9 +44,11 @@
 //! [`TrackOptions::carbody_height`] above the frame; laterally the secondary suspension (twice
 //! the track plant's per half-bogie) and the carbody's cant-deficiency force; in yaw the
 //! secondary yaw restraint [`BogieFrame::secondary_yaw_stiffness`] and `_damping` towards the
-//! carbody's yaw at the bogie pivot, `-kappa L` relative to the centre's tangent with L =
-//! [`BogieFrame::pivot_half_distance`] (the carbody's axis is the chord between its two
-//! pivots). No longitudinal loads: the bogie's x runs with the track.
+//! carbody's yaw at the bogie pivot and its rate (`carbody_yaw`: the chord between its two
+//! pivots 2 L apart, L = [`BogieFrame::pivot_half_distance`]; `-kappa L` relative to the
+//! centre's tangent in a circular curve). No longitudinal loads: the bogie's x runs with the
+//! track. The carbody's lateral force is taken at the bogie centre's cant deficiency, as the
+//! track plant does.
 //!
 //! Integrator: RK4 on the whole state (frame and both wheelsets), substeps as in the track
 //! plant, each wheelset's contact core evaluated every `contact_interval` steps. Deterministic
@@ -83,8 +88,9 @@ pub struct BogieFrame {
 
 impl BogieFrame {
     /// A frame as heavy as two of the rig file's half-bogies (the rig's loading frame stands for
-    /// half a bogie frame), with a radius of gyration in yaw and pitch of 0.8 a (a welded H
-    /// frame's mass lies mostly in its side beams, out to the axle boxes); ETR470-like carbody:
+    /// half a bogie frame), with a radius of gyration of 0.8 a in pitch and, with the two
+    /// half-bogies' own yaw inertia added, in yaw (a welded H frame's mass lies mostly in its
+    /// side beams, out to the axle boxes); ETR470-like carbody:
     /// pivots 19 m apart, secondary yaw stiffness 2 b_s^2 k_s of two flexicoil springs 1 m
     /// either side of the centre at 0.2 MN/m longitudinal, yaw dampers 5e5 N m s/rad.
     pub fn for_rig(rig: &LoadedRig, semi_wheelbase: f64) -> BogieFrame {
@@ -103,22 +109,31 @@ impl BogieFrame {
     }
 }
 
-/// Frame DOF in the state: z_f, y_f, psi_f, phi_f, theta_f, then their rates.
-const FZ: usize = 0;
-const FY: usize = 1;
-const FPS: usize = 2;
-const FPH: usize = 3;
-const FTH: usize = 4;
-const NF: usize = 5;
+/// Frame DOF in the state: z_f, y_f, psi_f, phi_f, theta_f, then their rates (`NF + ..`).
+pub const FZ: usize = 0;
+pub const FY: usize = 1;
+pub const FPS: usize = 2;
+pub const FPH: usize = 3;
+pub const FTH: usize = 4;
+pub const NF: usize = 5;
 /// Wheelset DOF per wheelset, in this order: x, y, psi, their rates, spin.
 const WDOF: [usize; 7] = [XW, YW, PSW, XWD, YWD, PSWD, OMW];
 /// State length: the frame's 10, then 7 per wheelset (leading, trailing).
 pub const NBS: usize = 2 * NF + 2 * WDOF.len();
 
-/// Index in the state of wheelset `w`'s DOF `k` (a [`Mechanics`] index from [`WDOF`]).
+/// Index in the state of wheelset `w`'s DOF `k` (a [`Mechanics`] index of [`WDOF`]).
 #[inline]
 fn wi(w: usize, k: usize) -> usize {
-    let pos = WDOF.iter().position(|&d| d == k).unwrap_or(0);
+    let pos = match k {
+        XW => 0,
+        YW => 1,
+        PSW => 2,
+        XWD => 3,
+        YWD => 4,
+        PSWD => 5,
+        OMW => 6,
+        _ => unreachable!("not a wheelset DOF: {k}"),
+    };
     2 * NF + w * WDOF.len() + pos
 }
 
@@ -143,13 +158,15 @@ struct AxlePlace {
 #[derive(Debug, Clone, Copy)]
 struct Around {
     centre: TrackState,
+    /// The carbody's yaw at the pivot relative to the centre's tangent, rad, and its rate.
+    carbody: (f64, f64),
     wheelsets: [TrackState; 2],
     places: [AxlePlace; 2],
 }
 
 /// The track around a bogie of semi-wheelbase `a` whose leading wheelset is at the run's
 /// position at time `t` (module doc, "Frames").
-fn around(run: &TrackRun, a: f64, t: f64) -> Around {
+fn around(run: &TrackRun, a: f64, pivot_half_distance: f64, t: f64) -> Around {
     let centre = run.at_offset(t, -a);
     let wheelsets = [run.at(t), run.at_offset(t, -2.0 * a)];
     let mut places = [AxlePlace::default(); 2];
@@ -174,11 +191,66 @@ fn around(run: &TrackRun, a: f64, t: f64) -> Around {
         };
     }
     Around {
+        carbody: carbody_yaw(run, t, a, &centre, pivot_half_distance),
         centre,
         wheelsets,
         places,
     }
 }
+
+/// Wheelset `w`'s [`Mechanics`] state at `place`: its own DOF, and the frame's point above its
+/// axle as its half-bogie (module doc, "Frames").
+fn wheelset_state(w: usize, x: &[f64; NBS], pl: &AxlePlace) -> [f64; NM] {
+    let mut s = [0.0; NM];
+    for &k in &WDOF {
+        s[k] = x[wi(w, k)];
+    }
+    s[YB] = x[FY] + pl.x * x[FPS] - pl.y_off;
+    s[YBD] = x[NF + FY] + pl.x * x[NF + FPS] - pl.y_off_dot;
+    // The frame's yaw and its rate in the wheelset's track frame: from the centre's tangent
+    // less the heading difference and its rate.
+    s[PSB] = x[FPS] - pl.psi_off;
+    s[PSBD] = x[NF + FPS] - pl.psi_off_dot;
+    s[ZB] = x[FZ] - pl.x * x[FTH];
+    s[ZBD] = x[NF + FZ] - pl.x * x[NF + FTH];
+    s[PHB] = x[FPH] - pl.phi_off;
+    s[PHBD] = x[NF + FPH] - pl.phi_off_dot;
+    s
+}
+
+/// The carbody's yaw at the bogie pivot relative to the pivot's tangent, and its rate: the
+/// chord from the rear pivot, 2 L behind, to this one, `(1 / 2 L) int_{-2L}^0 (psi_t(s_c + v)
+/// - psi_t(s_c)) dv` to first order in the angles (-kappa L in a circular curve), by Simpson's
+/// rule on [`CHORD_INTERVALS`] intervals of the layout's closed-form heading; its rate
+/// `V ((psi_t(s_c) - psi_t(s_c - 2 L)) / 2 L - kappa(s_c))`, 0 in a circular curve.
+fn carbody_yaw(run: &TrackRun, t: f64, a: f64, centre: &TrackState, l: f64) -> (f64, f64) {
+    let h0 = centre.point.heading;
+    let n = CHORD_INTERVALS;
+    let step = 2.0 * l / n as f64;
+    let mut sum = 0.0;
+    let mut rear = h0;
+    for k in 1..=n {
+        // v = -k step behind the pivot; Simpson's weights 4, 2, ..., 4, 1 (the pivot's own
+        // term is 0).
+        let h = run.at_offset(t, -a - k as f64 * step);
+        let d = h.point.heading - h0;
+        let w = if k == n {
+            1.0
+        } else if k % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
+        sum += w * d;
+        rear = h.point.heading;
+    }
+    let mean = sum * step / 3.0 / (2.0 * l);
+    let rate = centre.speed * ((h0 - rear) / (2.0 * l) - centre.point.curvature);
+    (mean, rate)
+}
+
+/// Simpson intervals over the carbody's chord (even).
+const CHORD_INTERVALS: usize = 8;
 
 /// The leading bogie of a vehicle on track (module doc).
 pub struct BogiePlant {
@@ -305,32 +377,16 @@ impl BogiePlant {
     }
 
     fn around(&self, t: f64) -> Around {
-        around(&self.run, self.options.semi_wheelbase, t)
-    }
-
-    /// Wheelset `w`'s [`Mechanics`] state: its own DOF, and the frame's point above its axle as
-    /// its half-bogie (module doc).
-    fn wheelset_state(&self, w: usize, x: &[f64; NBS], around: &Around) -> [f64; NM] {
-        let pl = &around.places[w];
-        let mut s = [0.0; NM];
-        for &k in &WDOF {
-            s[k] = x[wi(w, k)];
-        }
-        // The frame's yaw rate relative to the wheelset's track frame: its rate from the
-        // centre's tangent less the heading difference's rate.
-        s[YB] = x[FY] + pl.x * x[FPS] - pl.y_off;
-        s[YBD] = x[NF + FY] + pl.x * x[NF + FPS] - pl.y_off_dot;
-        s[PSB] = x[FPS] - pl.psi_off;
-        s[PSBD] = x[NF + FPS] - pl.psi_off_dot;
-        s[ZB] = x[FZ] - pl.x * x[FTH];
-        s[ZBD] = x[NF + FZ] - pl.x * x[NF + FTH];
-        s[PHB] = x[FPH] - pl.phi_off;
-        s[PHBD] = x[NF + FPH] - pl.phi_off_dot;
-        s
+        around(
+            &self.run,
+            self.options.semi_wheelbase,
+            self.frame.pivot_half_distance,
+            t,
+        )
     }
 
     fn eval_wheelset(&self, w: usize, x: &[f64; NBS], around: &Around) -> Eval {
-        let s = self.wheelset_state(w, x, around);
+        let s = wheelset_state(w, x, &around.places[w]);
         let env = environment(&around.wheelsets[w]);
         self.mechs[w].eval(&s, &env, &BogieLoads::default())
     }
@@ -371,15 +427,15 @@ impl BogiePlant {
         let m_c = 2.0 * o.axle_load / G;
         let f_c = m_c * env.acc_y;
         let down = -m_c * env.acc_z;
-        let psi_ref = -fr.pivot_half_distance * around.centre.point.curvature;
+        let (psi_c, psi_c_dot) = around.carbody;
         let k_s = 2.0 * o.secondary_lateral_stiffness;
         let c_s = 2.0 * o.secondary_lateral_damping;
         rate[..NF].copy_from_slice(&x[NF..2 * NF]);
         rate[NF + FY] = (fy - k_s * x[FY] - c_s * x[NF + FY] + f_c) / fr.mass + env.acc_y;
         rate[NF + FZ] = (fz - down) / fr.mass + env.acc_z;
         rate[NF + FPS] = (mz
-            - fr.secondary_yaw_stiffness * (x[FPS] - psi_ref)
-            - fr.secondary_yaw_damping * x[NF + FPS])
+            - fr.secondary_yaw_stiffness * (x[FPS] - psi_c)
+            - fr.secondary_yaw_damping * (x[NF + FPS] - psi_c_dot))
             / fr.yaw_inertia
             - env.frame_yaw_acc;
         rate[NF + FPH] = (mx - o.carbody_height * f_c) / fr.roll_inertia;
@@ -420,9 +476,8 @@ impl BogiePlant {
             self.mechs[w].prepare_step();
             creep = creep.max(self.mechs[w].creep_rate(&e0[w], f64::INFINITY));
         }
-        let n = substeps_for(dt, self.osc_rate, THETA_OSC)
-            .max(substeps_for(dt, creep, THETA_CREEP))
-            .max(1);
+        let n =
+            substeps_for(dt, self.osc_rate, THETA_OSC).max(substeps_for(dt, creep, THETA_CREEP));
         let h = dt / f64::from(n);
         let mut x = x0;
         for _ in 0..n {
@@ -468,7 +523,7 @@ mod tests {
         let [b1, b2, b3, _, _] = run.layout.section_ends();
         let a = 1.35;
         let t = run.profile.time_at_distance(0.5 * (b2 + b3)).expect("time");
-        let r = around(&run, a, t);
+        let r = around(&run, a, 9.5, t);
         let kappa = r.centre.point.curvature;
         assert!(kappa > 0.0);
         for (w, x) in [a, -a].into_iter().enumerate() {
@@ -487,7 +542,7 @@ mod tests {
         // Inside the entry transition, kappa(s) = kappa' (s - b1).
         let sc = b1 + 0.5 * (b2 - b1);
         let t = run.profile.time_at_distance(sc + a).expect("time");
-        let r = around(&run, a, t);
+        let r = around(&run, a, 9.5, t);
         let k1 = r.centre.point.curvature_slope;
         assert!(k1 > 0.0);
         for (w, x) in [a, -a].into_iter().enumerate() {
@@ -504,5 +559,44 @@ mod tests {
             assert!((pl.y_off - y).abs() < 1e-9, "{w}: {} {y}", pl.y_off);
             assert!((pl.psi_off_dot - r.centre.speed * k1 * x).abs() < 1e-12);
         }
+        // The carbody's chord from 2 L behind: (1 / 2 L) int_{-2L}^0 kappa' v (u0 + v / 2) dv
+        // = kappa' (2 L^2 / 3 - u0 L), with both pivots in the transition.
+        let l = 9.5;
+        assert!(sc - 2.0 * l > b1);
+        let chord = k1 * (2.0 * l * l / 3.0 - (sc - b1) * l);
+        assert!(
+            (r.carbody.0 - chord).abs() < 1e-12,
+            "{:?} {chord}",
+            r.carbody
+        );
+        // its rate: V (mean curvature over the chord - kappa) = V kappa' (-L)
+        assert!((r.carbody.1 + r.centre.speed * k1 * l).abs() < 1e-12);
+    }
+
+    /// The frame centred and unyawed in a circular curve: the half-bogie slots of both
+    /// wheelsets hold the centre line's offset at the axle, -(1 - cos kappa a) / kappa (the
+    /// frame's chord lies inside the curve at its ends), and the frame's yaw from each axle's
+    /// tangent, -kappa a at the leading and +kappa a at the trailing one; the carbody's chord
+    /// is at -kappa L from the pivot's tangent, still.
+    #[test]
+    fn frame_seen_from_each_axle_and_the_carbody() {
+        let c = TrackCase::table_6_1(1).expect("case 1");
+        let run = c.run().expect("run");
+        let [_, b2, b3, _, _] = run.layout.section_ends();
+        let (a, l) = (1.35, 9.5);
+        let t = run.profile.time_at_distance(0.5 * (b2 + b3)).expect("time");
+        let r = around(&run, a, l, t);
+        let kappa = r.centre.point.curvature;
+        let x = [0.0; NBS];
+        for (w, sign) in [(0, 1.0), (1, -1.0)] {
+            let s = wheelset_state(w, &x, &r.places[w]);
+            let y = -(1.0 - (kappa * a).cos()) / kappa;
+            assert!((s[YB] - y).abs() < 1e-12, "{w}: {}", s[YB]);
+            assert!((s[PSB] + sign * kappa * a).abs() < 1e-15, "{w}: {}", s[PSB]);
+            assert_eq!((s[YBD], s[PSBD], s[ZB], s[PHB]), (0.0, 0.0, 0.0, 0.0));
+        }
+        assert!(0.5 * (b3 - b2) > 2.0 * l + a);
+        assert!((r.carbody.0 + kappa * l).abs() < 1e-12 * kappa * l + 1e-15);
+        assert!(r.carbody.1.abs() < 1e-15);
     }
 }

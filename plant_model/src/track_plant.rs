@@ -289,7 +289,10 @@ impl TrackPlant {
             down_right: 0.5 * down,
             lateral: -o.secondary_lateral_stiffness * s[YB] - o.secondary_lateral_damping * s[YBD]
                 + f_c,
-            yaw: -o.bogie_yaw_stiffness * (s[PSB] - psi_ref) - o.bogie_yaw_damping * s[PSBD],
+            // the reference turns with the curvature: its rate -a V kappa' in a transition
+            yaw: -o.bogie_yaw_stiffness * (s[PSB] - psi_ref)
+                - o.bogie_yaw_damping
+                    * (s[PSBD] + o.semi_wheelbase * ts.speed * ts.point.curvature_slope),
             roll: -o.carbody_height * f_c,
         };
         (env, loads)
