@@ -139,6 +139,14 @@ impl Yawed {
     /// negative, less the one at x = 0, `<= (y sin psi)^2 / R_cr`: the dip is at least
     /// `-(M sin psi)^2 R_cw / 2 - (y sin psi)^2 / R_cr`.
     pub(crate) fn up_to(s: &LocalSections, level: f64) -> Self {
+        let mut yawed = Self::unfilled(s);
+        yawed.fill_up_to(level);
+        yawed
+    }
+
+    /// The yawed sections with `f_width` = f (not yet filled: [`Yawed::fill_up_to`]). The
+    /// struct is built where it is returned, so a caller's `let` receives it without a copy.
+    pub(crate) fn unfilled(s: &LocalSections) -> Self {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
         let r_roller = Curve::new(&s.y0, s.r_roller);
@@ -164,7 +172,7 @@ impl Yawed {
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
         }
         let f = Curve::new(&s.y0, v);
-        let mut yawed = Yawed {
+        Yawed {
             sec: Sections {
                 f: f.clone(),
                 r_wheel: Curve::new(&s.y0, s.r_wheel),
@@ -174,13 +182,17 @@ impl Yawed {
             z_rail,
             sin,
             cos,
-            f_width: f.clone(),
+            f_width: f,
             exact_below: f64::INFINITY,
-        };
-        if s.psi != 0.0 {
-            yawed.fill_width(level);
         }
-        yawed
+    }
+
+    /// Fills `f_width` of [`Yawed::unfilled`] sections as [`Yawed::up_to`] `level` gives it
+    /// (nothing to fill at zero yaw).
+    pub(crate) fn fill_up_to(&mut self, level: f64) {
+        if self.sin != 0.0 {
+            self.fill_width(level);
+        }
     }
 
     /// Completes `f_width` if `level` reaches `exact_below`.
@@ -273,8 +285,8 @@ impl Yawed {
                 w[k] += self.strip_floor(f.y[k]);
             }
         }
-        let f_width = Curve::new(&f.y, w);
-        self.f_width = f_width;
+        // f_width is sampled at f's y (a copy of f, or filled from it before)
+        self.f_width.set_values(&w);
         self.exact_below = exact_below;
     }
 
@@ -1313,7 +1325,8 @@ pub fn solve_with(
     let guess = warm_guess.unwrap_or_else(hertz);
     // the yawed strips' dips where approaches up to twice the guess can reach them, completed
     // should the search go deeper
-    let mut yawed = Yawed::up_to(sections, EPSILON * WIDTH_REACH * guess);
+    let mut yawed = Yawed::unfilled(sections);
+    yawed.fill_up_to(EPSILON * WIDTH_REACH * guess);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];

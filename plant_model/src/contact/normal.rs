@@ -364,21 +364,9 @@ pub(crate) struct Curve {
 
 impl Curve {
     pub fn new(y: &[f64; SECTION_SAMPLES], v: [f64; SECTION_SAMPLES]) -> Self {
-        let n = SECTION_SAMPLES;
         let mut d1 = [0.0; SECTION_SAMPLES];
         let mut d2 = [0.0; SECTION_SAMPLES];
-        for k in 1..n - 1 {
-            let h0 = y[k] - y[k - 1];
-            let h1 = y[k + 1] - y[k];
-            let s0 = (v[k] - v[k - 1]) / h0;
-            let s1 = (v[k + 1] - v[k]) / h1;
-            d1[k] = (s0 * h1 + s1 * h0) / (h0 + h1);
-            d2[k] = 2.0 * (s1 - s0) / (h0 + h1);
-        }
-        d1[0] = (v[1] - v[0]) / (y[1] - y[0]);
-        d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
-        d2[0] = d2[1];
-        d2[n - 1] = d2[n - 2];
+        derivatives(y, &v, &mut d1, &mut d2);
         Curve {
             y: *y,
             v,
@@ -386,6 +374,13 @@ impl Curve {
             d2,
             hint: Cell::new(SECTION_SAMPLES / 2),
         }
+    }
+
+    /// The curve through the values `v` at the same samples, in place: what
+    /// [`Curve::new`]`(&self.y, *v)` gives.
+    pub fn set_values(&mut self, v: &[f64; SECTION_SAMPLES]) {
+        self.v = *v;
+        derivatives(&self.y, &self.v, &mut self.d1, &mut self.d2);
     }
 
     /// Index k with y[k] <= t < y[k+1], clamped to [0, n-2].
@@ -519,6 +514,29 @@ impl Curve {
         }
         0.5 * (a + b)
     }
+}
+
+/// The three-point slopes and second derivatives of [`Curve`] for the values v at the samples y.
+#[inline]
+fn derivatives(
+    y: &[f64; SECTION_SAMPLES],
+    v: &[f64; SECTION_SAMPLES],
+    d1: &mut [f64; SECTION_SAMPLES],
+    d2: &mut [f64; SECTION_SAMPLES],
+) {
+    let n = SECTION_SAMPLES;
+    for k in 1..n - 1 {
+        let h0 = y[k] - y[k - 1];
+        let h1 = y[k + 1] - y[k];
+        let s0 = (v[k] - v[k - 1]) / h0;
+        let s1 = (v[k + 1] - v[k]) / h1;
+        d1[k] = (s0 * h1 + s1 * h0) / (h0 + h1);
+        d2[k] = 2.0 * (s1 - s0) / (h0 + h1);
+    }
+    d1[0] = (v[1] - v[0]) / (y[1] - y[0]);
+    d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
+    d2[0] = d2[1];
+    d2[n - 1] = d2[n - 2];
 }
 
 /// Rolling radius at a lateral position as stored in the sections (R_cw or R_cr); an infinite
@@ -1260,6 +1278,58 @@ pub(crate) mod tests {
             s.z_rail[k] = y * y / (2.0 * r_rail_lat);
         }
         s
+    }
+
+    /// [`Curve::index`] walks from the interval of its last lookup: it gives the interval of a
+    /// binary search, whatever the order of the lookups, on halves sampled uniformly (the geometry's
+    /// windows, cut short on one side), on a blend of two such windows (the sections table's
+    /// interpolation) and on samples far from uniform, at points inside and outside the
+    /// samples, on them, and at infinities and NaN.
+    #[test]
+    fn curve_index_is_the_binary_search_interval() {
+        const N: usize = SECTION_SAMPLES;
+        const MID: usize = N / 2;
+        let window = |lo: f64, hi: f64| {
+            let mut y = [0.0; N];
+            for k in 0..N {
+                y[k] = if k < MID {
+                    -lo * (MID - k) as f64 / MID as f64
+                } else {
+                    hi * (k - MID) as f64 / (N - 1 - MID) as f64
+                };
+            }
+            y
+        };
+        let (a, b) = (window(0.025, 0.025), window(0.011, 0.025));
+        let mut blend = [0.0; N];
+        let mut uneven = [0.0; N];
+        for k in 0..N {
+            blend[k] = 0.3 * a[k] + 0.7 * b[k];
+            let u = k as f64 / (N - 1) as f64 - 0.4;
+            uneven[k] = u * u * u;
+        }
+        let mut checked = 0;
+        for y in [a, b, blend, uneven] {
+            let c = Curve::new(&y, [0.0; N]);
+            let reference = |t: f64| {
+                y.partition_point(|&yy| yy <= t)
+                    .saturating_sub(1)
+                    .min(N - 2)
+            };
+            let (lo, hi) = (y[0], y[N - 1]);
+            let mut points = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            for k in 0..=4000 {
+                points.push(lo - 0.01 + (hi - lo + 0.02) * k as f64 / 4000.0);
+            }
+            for k in 0..N {
+                points.extend([y[k], y[k].next_up(), y[k].next_down()]);
+            }
+            for t in points {
+                assert_eq!(c.index(t), reference(t), "t = {t:e}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 4 * 4000);
     }
 
     /// Two lobes: the rail touches at O and, `gap` higher, again around y = d.
