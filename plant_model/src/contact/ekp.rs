@@ -84,6 +84,14 @@ pub(crate) const DIP_NEGLIGIBLE: f64 = 1e-10;
 /// Newton steps of the strip edges stop below this step, m ([`Yawed::strip_ends`]).
 const NEWTON_STEP: f64 = 1e-9;
 
+/// The yawed strips' edges are taken once Newton's error after a step is below this, m
+/// ([`Yawed::strip_ends_newton`]), by the solves without the elastic refinement: 2e-9 of a
+/// strip's half-length of 5 mm. From the quadratic
+/// model's start the first step is 4e-8 m (median; 1e-7 at the 90th percentile, S1002 on the
+/// 1 m roller at 25 mrad), which leaves an error of about 1e-13 m, so one step takes most
+/// ends instead of two.
+const NEWTON_ERROR: f64 = 1e-11;
+
 /// Section samples at or above this gap lie beyond a profile (the geometry's far sentinel of
 /// 1 m): no contact can reach them.
 const PROFILE_END: f64 = 0.1;
@@ -104,6 +112,10 @@ pub(crate) struct Yawed {
     /// `f_width` is exact for every level below this one (infinite when complete); see
     /// [`Yawed::up_to`].
     exact_below: f64,
+    /// Newton's error at which [`Yawed::strip_ends_newton`] takes an end, m: 0 (every step to
+    /// below [`NEWTON_STEP`]), or [`NEWTON_ERROR`] in the force evaluations without the
+    /// elastic refinement ([`force_at`]).
+    pub(crate) newton_error: f64,
 }
 
 /// Arc height of a roller of radius r at the circumferential distance x0 from its top
@@ -184,6 +196,7 @@ impl Yawed {
             cos,
             f_width: f,
             exact_below: f64::INFINITY,
+            newton_error: 0.0,
         }
     }
 
@@ -405,8 +418,16 @@ impl Yawed {
         }
     }
 
-    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw).
+    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw), each end taken
+    /// once Newton's error after a step is below `newton_error`.
     fn strip_ends_newton(&self, y: f64, g: f64) -> (f64, f64) {
+        self.strip_ends_newton_to(y, g, self.newton_error)
+    }
+
+    /// [`Yawed::strip_ends_newton`], each end taken once Newton's error after a step,
+    /// `|curv / der| step^2` (the quadratic model's curvature over the slope at the step's
+    /// start), is below `error`, or the step below [`NEWTON_STEP`].
+    fn strip_ends_newton_to(&self, y: f64, g: f64, error: f64) -> (f64, f64) {
         if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
@@ -442,10 +463,10 @@ impl Yawed {
                     break;
                 }
                 *x = xs - step;
-                // Newton's error after a step is about |val''/(2 val')| step^2 < step^2 / x
-                // (the circles' curvature over the slope): below 1e-9 m the end is exact to
-                // rounding
-                if step.abs() < NEWTON_STEP {
+                // Newton's error after a step is about |val''/(2 val')| step^2, val'' ~ 2 curv
+                // (< step^2 / x: the circles' curvature over the slope); below 1e-9 m the
+                // end is exact to rounding
+                if curv * step * step < error * der.abs() || step.abs() < NEWTON_STEP {
                     break;
                 }
             }
@@ -849,6 +870,8 @@ fn force_at(
     p0: &mut [f64; MAX_PATCHES],
     count: &mut usize,
 ) -> Result<f64, ContactError> {
+    // the elastic refinement's edge search tells the strips' ends apart to rounding
+    yawed.newton_error = if res.elastic { 0.0 } else { NEWTON_ERROR };
     let g_ref0 = match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
@@ -1374,7 +1397,8 @@ mod tests {
                 for k in 0..=40 {
                     let t = -15e-3 + k as f64 * 0.75e-3;
                     for gap in [1e-6, 2e-5, 1e-4, 1e-3] {
-                        let (a0, b0) = y.strip_ends_newton(t, gap);
+                        // Newton to its last step (the rounding of the residual)
+                        let (a0, b0) = y.strip_ends_newton_to(t, gap, 0.0);
                         let (a1, b1) = y.strip_ends_unyawed(t, gap);
                         assert!(b0 > 0.0 && a0 < 0.0, "{a0} {b0}");
                         assert_eq!(a1, -b1);
