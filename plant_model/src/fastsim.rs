@@ -45,7 +45,7 @@
 
 use thiserror::Error;
 
-use crate::contact::{ELEMENTS, Patch, STRIPS};
+use crate::contact::{ELEMENT_CENTRES, ELEMENTS, Patch, STRIPS};
 use crate::kalker::{KalkerCoefficients, KalkerError, KalkerTable};
 use crate::kinematics::Creepage;
 
@@ -286,7 +286,7 @@ pub fn fastsim(
         for j in (0..patch.elements()).rev() {
             for l in 0..m {
                 let i = group[l];
-                let x = trail[l] + (j as f64 + 0.5) * dx[l];
+                let x = trail[l] + ELEMENT_CENTRES[j] * dx[l];
                 let h = x_prev[l] - x;
                 let p = patch.p[i][j];
                 // adhesion step of (3.67) from x_prev to x (x < x_prev)

@@ -20,6 +20,7 @@ pub mod normal;
 mod patch;
 
 pub use normal::{ContactError, MAX_PATCHES, Material, NormalModel, solve_normal};
+pub(crate) use patch::ELEMENT_CENTRES;
 pub use patch::{ELEMENTS, Patch, PatchError, STRIPS};
 
 /// What the wheel runs on.

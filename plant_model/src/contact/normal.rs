@@ -6,7 +6,7 @@
 //! Everything here is allocation-free: fixed-size arrays on the stack only.
 #![allow(clippy::needless_range_loop)]
 
-use super::{ELEMENTS, LocalSections, Patch, SECTION_SAMPLES, STRIPS};
+use super::{ELEMENT_CENTRES, ELEMENTS, LocalSections, Patch, SECTION_SAMPLES, STRIPS};
 use super::{ekp, hertz, kp};
 use std::cell::Cell;
 use std::f64::consts::PI;
@@ -384,7 +384,7 @@ impl Curve {
     }
 
     /// Index k with y[k] <= t < y[k+1], clamped to [0, n-2].
-    #[inline]
+    #[inline(always)]
     pub fn index(&self, t: f64) -> usize {
         const LAST: usize = SECTION_SAMPLES - 2;
         const MAX_WALK: usize = 6;
@@ -401,12 +401,22 @@ impl Curve {
             }
             steps += 1;
             if steps > MAX_WALK {
-                k = y.partition_point(|&yy| yy <= t).saturating_sub(1).min(LAST);
+                k = self.search(t);
                 break;
             }
         }
         self.hint.set(k);
         k
+    }
+
+    /// [`Curve::index`] by a binary search (far from the last interval).
+    #[cold]
+    #[inline(never)]
+    fn search(&self, t: f64) -> usize {
+        self.y
+            .partition_point(|&yy| yy <= t)
+            .saturating_sub(1)
+            .min(SECTION_SAMPLES - 2)
     }
 
     /// Value and first derivative at t (linear extrapolation outside the samples).
@@ -417,7 +427,7 @@ impl Curve {
 
     /// [`Curve::eval`] with the interval k = [`Curve::index`]`(t)` already found (of this curve
     /// or of one sampled at the same y).
-    #[inline]
+    #[inline(always)]
     pub fn eval_at(&self, k: usize, t: f64) -> (f64, f64) {
         let h = self.y[k + 1] - self.y[k];
         let s = (t - self.y[k]) / h;
@@ -633,7 +643,7 @@ impl StripSet {
             // (p - c) / r per element: a branch-free map, so the square roots and divisions
             // run on vector lanes
             for j in 0..m {
-                let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - self.x_ref;
+                let rx = (self.x_trail[i] + ELEMENT_CENTRES[j] * dx) - self.x_ref;
                 let r2 = rx * rx + ry2;
                 let v = (a * shape[j] - c) / r2.sqrt();
                 q[j] = if r2 > 0.0 { v } else { 0.0 };

@@ -16,6 +16,18 @@ pub const STRIPS: usize = 50;
 /// Elements along each strip.
 pub const ELEMENTS: usize = 50;
 
+/// `j + 1/2` for `j < ELEMENTS`: the element centres along a strip in units of the element
+/// length (a table, so the loops over the elements need no integer-to-float conversion).
+pub(crate) const ELEMENT_CENTRES: [f64; ELEMENTS] = {
+    let mut c = [0.0; ELEMENTS];
+    let mut j = 0;
+    while j < ELEMENTS {
+        c[j] = j as f64 + 0.5;
+        j += 1;
+    }
+    c
+};
+
 /// One contact patch, discretised for the tangential problem: `n_strips` strips parallel to x,
 /// strip `i` centred at `y[i]` with width `dy`, running from `x_trail[i]` to `x_lead[i]`
 /// (x_lead >= x_trail; both 0 for an empty strip), each cut into `n_elements` (at most
