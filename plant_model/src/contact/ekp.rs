@@ -68,8 +68,17 @@ pub enum CrestPressure {
 }
 
 /// The yawed strips' dips are computed where approaches up to this multiple of the Hertzian
-/// guess reach them ([`Yawed::up_to`]); a deeper approach completes them.
+/// guess reach them ([`Yawed::up_to`]); a deeper approach completes them. For the analysis
+/// resolution (with the elastic refinement).
 const WIDTH_REACH: f64 = 2.0;
+
+/// As [`WIDTH_REACH`] without the elastic refinement: a deeper approach fills the dips on
+/// ([`Yawed::extend`]), to [`EXTEND_MARGIN`] times its level. The search's first point lies at
+/// 0.9 of the guess, and most roots below it.
+const REALTIME_WIDTH_REACH: f64 = 1.0;
+/// How far beyond the level that asks for them [`Yawed::extend`] fills the dips: a step of the
+/// search's march is at most 8 %.
+const EXTEND_MARGIN: f64 = 1.1;
 
 /// A yawed strip's dip below its lateral section is neglected where its bound
 /// ([`Yawed::up_to`]) is at most this, m: 2e-6 of the smallest approaches of a loaded wheel
@@ -112,6 +121,12 @@ pub(crate) struct Yawed {
     /// `f_width` is exact for every level below this one (infinite when complete); see
     /// [`Yawed::up_to`].
     exact_below: f64,
+    /// Per sample, from the last [`Yawed::fill_width`]: the bound below which f_width cannot
+    /// lie (`f - bound`; f where the dip is neglected), whether the dip is neglected and
+    /// whether f_width holds it, for [`Yawed::extend`].
+    lowest: [f64; SECTION_SAMPLES],
+    neglected: [bool; SECTION_SAMPLES],
+    filled: [bool; SECTION_SAMPLES],
     /// Newton's error at which [`Yawed::strip_ends_newton`] takes an end, m: 0 (every step to
     /// below [`NEWTON_STEP`]), or [`NEWTON_ERROR`] in the force evaluations without the
     /// elastic refinement ([`force_at`]).
@@ -167,20 +182,26 @@ impl Yawed {
         for k in 0..SECTION_SAMPLES {
             let y = s.y0[k];
             let y0 = y * cos;
+            // z_r and R_cr are sampled at the same y0: one interval search serves both
+            let j = z_rail.index(y0);
             let zr = if s.psi == 0.0 {
                 s.z_rail[k]
             } else {
                 // y0 lies within a sample spacing of y: keep the value between the bracketing
                 // samples, so the cubic cannot overshoot where the rail section ends (a sample
                 // at the far sentinel next to a real one)
-                let j = z_rail.index(y0);
                 let (lo, hi) = (
                     s.z_rail[j].min(s.z_rail[j + 1]),
                     s.z_rail[j].max(s.z_rail[j + 1]),
                 );
-                z_rail.value(y0).clamp(lo, hi)
+                z_rail.eval_at(j, y0).0.clamp(lo, hi)
             };
-            let (h, _) = arc_height(radius_at(&r_roller, rail, y0), -y * sin);
+            let r_cr = if rail {
+                f64::INFINITY
+            } else {
+                r_roller.linear_at(j, y0)
+            };
+            let (h, _) = arc_height(r_cr, -y * sin);
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
         }
         let f = Curve::new(&s.y0, v);
@@ -196,6 +217,9 @@ impl Yawed {
             cos,
             f_width: f,
             exact_below: f64::INFINITY,
+            lowest: [f64::INFINITY; SECTION_SAMPLES],
+            neglected: [false; SECTION_SAMPLES],
+            filled: [false; SECTION_SAMPLES],
             newton_error: 0.0,
         }
     }
@@ -214,6 +238,49 @@ impl Yawed {
         if level >= self.exact_below {
             self.fill_width(f64::INFINITY);
         }
+    }
+
+    /// If `level` reaches `exact_below`, fills `f_width` on to [`EXTEND_MARGIN`] times the
+    /// level: the dips of the samples it then reaches are added to those filled before. The
+    /// samples filled are those a [`Yawed::fill_width`] at the highest level so far fills (the
+    /// set only grows with the level), so [`super::kp::intervals`] on it gives what it gives on
+    /// the complete f_width below `exact_below`, as [`Yawed::reach`]'s.
+    #[inline]
+    pub(crate) fn extend(&mut self, level: f64) {
+        if level >= self.exact_below {
+            self.extend_to(EXTEND_MARGIN * level);
+        }
+    }
+
+    fn extend_to(&mut self, level: f64) {
+        const N: usize = SECTION_SAMPLES;
+        if !level.is_finite() {
+            self.fill_width(level);
+            return;
+        }
+        let mut need = [false; N];
+        let mut exact_below = f64::INFINITY;
+        for k in 0..N {
+            let lowest = self.lowest[k];
+            if lowest >= level {
+                exact_below = exact_below.min(lowest);
+            } else {
+                need[k.saturating_sub(2)..(k + 3).min(N)].fill(true);
+            }
+        }
+        let mut w = self.f_width.v;
+        let mut added = false;
+        for k in 0..N {
+            if need[k] && !self.filled[k] && !self.neglected[k] {
+                w[k] = self.sec.f.v[k] + self.strip_floor(self.sec.f.y[k]);
+                self.filled[k] = true;
+                added = true;
+            }
+        }
+        if added {
+            self.f_width.set_values(&w);
+        }
+        self.exact_below = exact_below;
     }
 
     /// `f_width = f + strip_floor` on the samples where it can lie below `level` and two
@@ -281,11 +348,11 @@ impl Yawed {
             let ys = f.y[k] * self.sin;
             // the dip is at least -bound
             let bound = 0.5 * rcw_max * t * t + ys * ys * inv_rcr;
-            if bound <= negligible {
-                neglected[k] = true;
-                continue;
-            }
-            let lowest = f.v[k] - bound;
+            // a neglected dip leaves f_width at f; the interpolation there reads the samples
+            // either side of it too, so below the level it asks for them as any other
+            neglected[k] = bound <= negligible;
+            let lowest = if neglected[k] { f.v[k] } else { f.v[k] - bound };
+            self.lowest[k] = lowest;
             if partial && lowest >= level {
                 exact_below = exact_below.min(lowest);
             } else {
@@ -294,13 +361,15 @@ impl Yawed {
         }
         let mut w = f.v;
         for k in 0..N {
-            if need[k] && !neglected[k] {
+            self.filled[k] = need[k] && !neglected[k];
+            if self.filled[k] {
                 w[k] += self.strip_floor(f.y[k]);
             }
         }
         // f_width is sampled at f's y (a copy of f, or filled from it before)
         self.f_width.set_values(&w);
         self.exact_below = exact_below;
+        self.neglected = neglected;
     }
 
     /// Quadratic model of the left side of (3.10) on the strip at y,
@@ -875,7 +944,11 @@ fn force_at(
     let g_ref0 = match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
-            yawed.reach(delta0);
+            if res.elastic {
+                yawed.reach(delta0);
+            } else {
+                yawed.extend(delta0);
+            }
             // the lateral extent of the interpenetration region, (3.2) with (3.10)
             *count = intervals(&yawed.f_width, delta0, ivs)?;
             for c in 0..*count {
@@ -1349,7 +1422,12 @@ pub fn solve_with(
     // the yawed strips' dips where approaches up to twice the guess can reach them, completed
     // should the search go deeper
     let mut yawed = Yawed::unfilled(sections);
-    yawed.fill_up_to(EPSILON * WIDTH_REACH * guess);
+    let reach = if res.elastic {
+        WIDTH_REACH
+    } else {
+        REALTIME_WIDTH_REACH
+    };
+    yawed.fill_up_to(EPSILON * reach * guess);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
@@ -1417,9 +1495,11 @@ mod tests {
 
     /// The yawed sections built up to a level give the complete ones' intervals, to the bit,
     /// for every level below their `exact_below`, and a deeper level completes them: S1002 on
-    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 5, 25 and 50 mrad, both wheels, at the
-    /// level of an EKP solve at 80 kN. The dips skipped lie above the bound that let them be
-    /// skipped.
+    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 0.3, 5, 25 and 50 mrad (at 0.3 mrad
+    /// most dips are neglected, [`DIP_NEGLIGIBLE`]: the complete sections neglect them too),
+    /// both wheels, at the level of an EKP solve at 80 kN. The dips skipped lie above the bound
+    /// that let them be skipped. Sections filled on level by level ([`Yawed::extend`], the
+    /// real-time solve's) give the complete intervals at each level.
     #[test]
     fn yawed_sections_up_to_a_level_give_the_complete_intervals() {
         use super::super::kp::intervals;
@@ -1429,7 +1509,7 @@ mod tests {
         let (mut cases, mut skipped, mut samples) = (0usize, 0usize, 0usize);
         for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
             for dy in [-1e-3, 0.0, 1e-3, 2.5e-3, 4e-3, 5e-3] {
-                for psi in [0.005, 0.025, 0.05] {
+                for psi in [0.0003, 0.005, 0.025, 0.05] {
                     let c = g
                         .solve(dy, psi, Roll::Equilibrium, surface)
                         .expect("geometry");
@@ -1471,6 +1551,24 @@ mod tests {
                         reached.reach(part.exact_below);
                         assert_eq!(reached.f_width.v, full.f_width.v);
                         assert_eq!(reached.exact_below, f64::INFINITY);
+                        // filled on from a quarter of the level, level by level up to 3 times
+                        // it: the complete intervals at each
+                        let mut extended = Yawed::up_to(&s, 0.25 * level);
+                        for j in 0..=60 {
+                            let l = level * 0.05 * j as f64;
+                            if l >= 0.1 {
+                                break;
+                            }
+                            extended.extend(l);
+                            assert!(extended.exact_below > l);
+                            let mut a = [Interval::default(); MAX_PATCHES];
+                            let mut b = [Interval::default(); MAX_PATCHES];
+                            let na = intervals(&full.f_width, l, &mut a);
+                            let nb = intervals(&extended.f_width, l, &mut b);
+                            let at = format!("{surface:?} dy {dy} psi {psi} {side:?} level {l}");
+                            assert_eq!(na, nb, "extended, {at}");
+                            assert_eq!(a, b, "extended, {at}");
+                        }
                         cases += 1;
                     }
                 }
@@ -1481,7 +1579,7 @@ mod tests {
             "{cases} sections: {:.1} % of the samples' dips differ",
             100.0 * share
         );
-        assert_eq!(cases, 72);
+        assert_eq!(cases, 96);
         assert!(share > 0.2, "{share}");
     }
 
