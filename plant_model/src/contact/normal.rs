@@ -442,18 +442,12 @@ impl Curve {
         }
         let (v0, v1) = (self.v[k], self.v[k + 1]);
         let (m0, m1) = (self.d1[k] * h, self.d1[k + 1] * h);
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
-        let h10 = s3 - 2.0 * s2 + s;
-        let h01 = -2.0 * s3 + 3.0 * s2;
-        let h11 = s3 - s2;
-        let val = h00 * v0 + h10 * m0 + h01 * v1 + h11 * m1;
-        let dh00 = 6.0 * s2 - 6.0 * s;
-        let dh10 = 3.0 * s2 - 4.0 * s + 1.0;
-        let dh01 = -6.0 * s2 + 6.0 * s;
-        let dh11 = 3.0 * s2 - 2.0 * s;
-        let der = (dh00 * v0 + dh10 * m0 + dh01 * v1 + dh11 * m1) / h;
+        // the Hermite cubic v0 h00 + m0 h10 + v1 h01 + m1 h11 in powers of s (Horner)
+        let dv = v1 - v0;
+        let c2 = 3.0 * dv - 2.0 * m0 - m1;
+        let c3 = m0 + m1 - 2.0 * dv;
+        let val = v0 + s * (m0 + s * (c2 + s * c3));
+        let der = (m0 + s * (2.0 * c2 + 3.0 * s * c3)) / h;
         (val, der)
     }
 
