@@ -252,7 +252,6 @@ pub fn fastsim(
     // recursion along one strip is a serial chain (a square root and a division per slipping
     // element), so interleaving strips keeps the pipelines full. Each strip's arithmetic is
     // the same as swept alone; only the order of the sums over the patch differs.
-    const LANES: usize = 4;
     let mut rows = [0usize; STRIPS];
     let mut n_rows = 0;
     for i in 0..n_strips {
@@ -264,8 +263,76 @@ pub fn fastsim(
     let cy = xi_y / l2;
     let cz = xi_z / (2.0 * l3);
     let mu = params.mu;
+    let k = Sweep {
+        xi_x,
+        xi_z,
+        l1,
+        l2,
+        l3,
+        cy,
+        cz,
+        mu,
+        v,
+    };
+    // without a field to fill, the sweep computes no slip velocities
+    let acc = match field {
+        Some(f) => sweep::<true>(patch, &rows[..n_rows], &k, Some(f)),
+        None => sweep::<false>(patch, &rows[..n_rows], &k, None),
+    };
+    let sum = |a: &[f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
+    let (fx, fy, mz) = (sum(&acc[0]), sum(&acc[1]), sum(&acc[2]));
+    let (area, slip_area, power) = (sum(&acc[3]), sum(&acc[4]), sum(&acc[5]));
+
+    Ok(TangentialSolution {
+        fx,
+        fy,
+        mz,
+        slip_fraction: if area > 0.0 { slip_area / area } else { 0.0 },
+        friction_power: power,
+        flexibilities: flex,
+    })
+}
+
+/// Strips [`fastsim`] sweeps at a time.
+const LANES: usize = 4;
+
+/// The constants of [`sweep`].
+#[derive(Clone, Copy)]
+struct Sweep {
+    xi_x: f64,
+    xi_z: f64,
+    l1: f64,
+    l2: f64,
+    l3: f64,
+    cy: f64,
+    cz: f64,
+    mu: f64,
+    v: f64,
+}
+
+/// The traction sweep of [`fastsim`] over the non-empty strips `rows`, [`LANES`] at a time: per
+/// lane the sums of fx, fy, mz, area, slip area and friction power. The slip velocities are
+/// computed, and the field filled, only with `FIELD`.
+fn sweep<const FIELD: bool>(
+    patch: &Patch,
+    rows: &[usize],
+    k: &Sweep,
+    field: Option<&mut TractionField>,
+) -> [[f64; LANES]; 6] {
+    let Sweep {
+        xi_x,
+        xi_z,
+        l1,
+        l2,
+        l3,
+        cy,
+        cz,
+        mu,
+        v,
+    } = *k;
+    let mut field = field;
     let mut acc = [[0.0f64; LANES]; 6]; // fx, fy, mz, area, slip area, power
-    for group in rows[..n_rows].chunks(LANES) {
+    for group in rows.chunks(LANES) {
         let m = group.len();
         let mut dx = [0.0; LANES];
         let mut da = [0.0; LANES];
@@ -305,8 +372,10 @@ pub fn fastsim(
                     // |s| from s = V L (tau - tau*) / h; direction opposite to the traction
                     let (ex, ey) = (l1 * (tx[l] - tx_h), l2 * (ty[l] - ty_h));
                     let s_mag = v * (ex * ex + ey * ey).sqrt() / h;
-                    sx = -s_mag * tx_h / mag;
-                    sy = -s_mag * ty_h / mag;
+                    if FIELD {
+                        sx = -s_mag * tx_h / mag;
+                        sy = -s_mag * ty_h / mag;
+                    }
                     acc[4][l] += da[l];
                     acc[5][l] += bound * s_mag * da[l];
                 } else {
@@ -317,7 +386,7 @@ pub fn fastsim(
                 acc[1][l] += ty[l] * da[l];
                 acc[2][l] += (x * ty[l] - y[l] * tx[l]) * da[l];
                 acc[3][l] += da[l];
-                if let Some(f) = field.as_deref_mut() {
+                if FIELD && let Some(f) = field.as_deref_mut() {
                     f[i][j] = ElementTraction {
                         tau_x: tx[l],
                         tau_y: ty[l],
@@ -331,18 +400,7 @@ pub fn fastsim(
             }
         }
     }
-    let sum = |a: &[f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
-    let (fx, fy, mz) = (sum(&acc[0]), sum(&acc[1]), sum(&acc[2]));
-    let (area, slip_area, power) = (sum(&acc[3]), sum(&acc[4]), sum(&acc[5]));
-
-    Ok(TangentialSolution {
-        fx,
-        fy,
-        mz,
-        slip_fraction: if area > 0.0 { slip_area / area } else { 0.0 },
-        friction_power: power,
-        flexibilities: flex,
-    })
+    acc
 }
 
 #[cfg(test)]

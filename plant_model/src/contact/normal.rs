@@ -892,11 +892,13 @@ pub(crate) fn finish_patch(patch: &mut Patch) {
 }
 
 /// Scales the element pressures of `patches` by `factor` (the last step that makes the pressure
-/// integrate exactly to the given normal force).
+/// integrate exactly to the given normal force; finite). Only the strips and elements in use:
+/// [`StripSet::write_patch`] leaves the others 0.
 pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
     for patch in patches.iter_mut() {
-        for row in patch.p.iter_mut() {
-            for p in row.iter_mut() {
+        let ne = patch.elements();
+        for row in patch.p.iter_mut().take(patch.n_strips.min(STRIPS)) {
+            for p in row[..ne].iter_mut() {
                 *p *= factor;
             }
         }
