@@ -1174,9 +1174,14 @@ const FIRST: f64 = 0.9;
 /// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
 const START: f64 = 0.85;
 /// Start of the march of [`find_penetration`] where the force at the first point already
-/// exceeds the target (the guess too deep: the sections are far from Hertzian), as a fraction
-/// of the predicted root.
-const START_ABOVE: f64 = 0.7;
+/// exceeds the target (the guess too deep: the sections are far from Hertzian, or a second
+/// patch shares the load), as a fraction of the predicted root. 0.75 (0.7 before): on the 208
+/// cases of `find_penetration_finds_the_smallest_root_on_s1002_uic60` no root missed at 0.7,
+/// 0.75 or 0.8, 4.32 -> 4.13 -> 3.93 evaluations per real-time solve; on the 1026 cases of
+/// the shipped rig's sections table (dy -2..7 mm, yaw -40..40 mrad, 40-120 kN, both wheels)
+/// 0.75 and 0.8 find 0.7's roots (approach within 8.5e-4, the tolerance's). An earlier force
+/// put one case above its smallest root at 0.8, hence the margin.
+const START_ABOVE: f64 = 0.75;
 /// Largest step ratio of the upward march of [`find_penetration`].
 const STEP: f64 = 1.08;
 /// Relative tolerance of the normal force in the search for the approach, for
