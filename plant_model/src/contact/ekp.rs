@@ -1419,8 +1419,8 @@ pub fn solve_with(
     // the warm start's prediction, or the Hertzian guess (whose roots lie at 0.6-1.0 of it)
     let warm_guess = warm.and_then(|w| w.predict(normal_force));
     let guess = warm_guess.unwrap_or_else(hertz);
-    // the yawed strips' dips where approaches up to twice the guess can reach them, completed
-    // should the search go deeper
+    // the yawed strips' dips where approaches up to twice the guess (the guess itself without
+    // the elastic refinement) can reach them, completed (filled on) should the search go deeper
     let mut yawed = Yawed::unfilled(sections);
     let reach = if res.elastic {
         WIDTH_REACH
