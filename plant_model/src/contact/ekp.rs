@@ -83,7 +83,7 @@ const EXTEND_MARGIN: f64 = 1.1;
 /// A yawed strip's dip below its lateral section is neglected where its bound
 /// ([`Yawed::up_to`]) is at most this, m: 2e-6 of the smallest approaches of a loaded wheel
 /// (50 um), so the force it could change lies far below the real-time search's tolerance
-/// (test `negligible_dips_change_the_patch_below_the_tolerance`: 2.7e-8 of it at 0.1 and
+/// (test `negligible_dips_change_the_patch_below_the_tolerance`: 3.0e-8 of it at 0.1 and
 /// 0.3 mrad). It spares the dips of the nearly unyawed wheelset a plant runs with (0.1 mrad:
 /// bounds of about 10 pm on the tread, where the rail's slope is 0.05); the bound grows with
 /// the square of yaw and of the rail's slope, so from about 0.4 mrad on the tread, and at far
@@ -1588,7 +1588,7 @@ mod tests {
     /// every dip computed. The lateral extent f_width differs by no more than the constant,
     /// and the force of the EKP strips at the approach of an 80 kN solve by less than 1e-6 of
     /// it (the real-time search's tolerance is 1e-3). Measured: f_width within 7.8e-12 m, the
-    /// force within 2.7e-8; of the samples with a dip, 2143 neglected and 5355 computed (the
+    /// force within 3.0e-8; of the samples with a dip, 2128 neglected and 5355 computed (the
     /// bound exceeds the constant where the rail's slope, or y on the roller, is larger).
     #[test]
     fn negligible_dips_change_the_patch_below_the_tolerance() {
@@ -1880,8 +1880,10 @@ mod tests {
     /// switches) and the warm one is the one next to the earlier solve's, within
     /// [`WARM_RATIO`] of its power-law prediction.
     ///
-    /// Measured: 2.45 force evaluations per solve against the cold search's 4.48 (bound: the
-    /// measured count); 5 of the 208 cases continue another root than the cold search's
+    /// Measured when written: 2.45 force evaluations per solve against the cold search's 4.48
+    /// (bound: the measured count; 2.14 against 4.13 since the march's start above the target
+    /// at 0.75 of the prediction, with 2 cases on another root); 5 of the 208 cases continue
+    /// another root than the cold search's
     /// smallest, all at 25 mrad or dy 5 mm: 1.4-8.6 % deeper on four, and 28 % on the 1 m
     /// roller at dy 5 mm, 100 kN, right wheel (1.306e-4 against 1.024e-4 m), where the force
     /// carries N at both and falls below it between them: 20 um earlier only the deeper root
