@@ -68,13 +68,22 @@ pub enum CrestPressure {
 }
 
 /// The yawed strips' dips are computed where approaches up to this multiple of the Hertzian
-/// guess reach them ([`Yawed::up_to`]); a deeper approach completes them.
+/// guess reach them ([`Yawed::up_to`]); a deeper approach completes them. For the analysis
+/// resolution (with the elastic refinement).
 const WIDTH_REACH: f64 = 2.0;
+
+/// As [`WIDTH_REACH`] without the elastic refinement: a deeper approach fills the dips on
+/// ([`Yawed::extend`]), to [`EXTEND_MARGIN`] times its level. The search's first point lies at
+/// 0.9 of the guess, and most roots below it.
+const REALTIME_WIDTH_REACH: f64 = 1.0;
+/// How far beyond the level that asks for them [`Yawed::extend`] fills the dips: a step of the
+/// search's march is at most 8 %.
+const EXTEND_MARGIN: f64 = 1.1;
 
 /// A yawed strip's dip below its lateral section is neglected where its bound
 /// ([`Yawed::up_to`]) is at most this, m: 2e-6 of the smallest approaches of a loaded wheel
 /// (50 um), so the force it could change lies far below the real-time search's tolerance
-/// (test `negligible_dips_change_the_patch_below_the_tolerance`: 2.7e-8 of it at 0.1 and
+/// (test `negligible_dips_change_the_patch_below_the_tolerance`: 3.0e-8 of it at 0.1 and
 /// 0.3 mrad). It spares the dips of the nearly unyawed wheelset a plant runs with (0.1 mrad:
 /// bounds of about 10 pm on the tread, where the rail's slope is 0.05); the bound grows with
 /// the square of yaw and of the rail's slope, so from about 0.4 mrad on the tread, and at far
@@ -83,6 +92,14 @@ pub(crate) const DIP_NEGLIGIBLE: f64 = 1e-10;
 
 /// Newton steps of the strip edges stop below this step, m ([`Yawed::strip_ends`]).
 const NEWTON_STEP: f64 = 1e-9;
+
+/// The yawed strips' edges are taken once Newton's error after a step is below this, m
+/// ([`Yawed::strip_ends_newton`]), by the solves without the elastic refinement: 2e-9 of a
+/// strip's half-length of 5 mm. From the quadratic
+/// model's start the first step is 4e-8 m (median; 1e-7 at the 90th percentile, S1002 on the
+/// 1 m roller at 25 mrad), which leaves an error of about 1e-13 m, so one step takes most
+/// ends instead of two.
+const NEWTON_ERROR: f64 = 1e-11;
 
 /// Section samples at or above this gap lie beyond a profile (the geometry's far sentinel of
 /// 1 m): no contact can reach them.
@@ -104,6 +121,16 @@ pub(crate) struct Yawed {
     /// `f_width` is exact for every level below this one (infinite when complete); see
     /// [`Yawed::up_to`].
     exact_below: f64,
+    /// Per sample, from the last [`Yawed::fill_width`]: the bound below which f_width cannot
+    /// lie (`f - bound`; f where the dip is neglected), whether the dip is neglected and
+    /// whether f_width holds it, for [`Yawed::extend`].
+    lowest: [f64; SECTION_SAMPLES],
+    neglected: [bool; SECTION_SAMPLES],
+    filled: [bool; SECTION_SAMPLES],
+    /// Newton's error at which [`Yawed::strip_ends_newton`] takes an end, m: 0 (every step to
+    /// below [`NEWTON_STEP`]), or [`NEWTON_ERROR`] in the force evaluations without the
+    /// elastic refinement ([`force_at`]).
+    pub(crate) newton_error: f64,
 }
 
 /// Arc height of a roller of radius r at the circumferential distance x0 from its top
@@ -139,6 +166,14 @@ impl Yawed {
     /// negative, less the one at x = 0, `<= (y sin psi)^2 / R_cr`: the dip is at least
     /// `-(M sin psi)^2 R_cw / 2 - (y sin psi)^2 / R_cr`.
     pub(crate) fn up_to(s: &LocalSections, level: f64) -> Self {
+        let mut yawed = Self::unfilled(s);
+        yawed.fill_up_to(level);
+        yawed
+    }
+
+    /// The yawed sections with `f_width` = f (not yet filled: [`Yawed::fill_up_to`]). The
+    /// struct is built where it is returned, so a caller's `let` receives it without a copy.
+    pub(crate) fn unfilled(s: &LocalSections) -> Self {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
         let r_roller = Curve::new(&s.y0, s.r_roller);
@@ -147,24 +182,30 @@ impl Yawed {
         for k in 0..SECTION_SAMPLES {
             let y = s.y0[k];
             let y0 = y * cos;
+            // z_r and R_cr are sampled at the same y0: one interval search serves both
+            let j = z_rail.index(y0);
             let zr = if s.psi == 0.0 {
                 s.z_rail[k]
             } else {
                 // y0 lies within a sample spacing of y: keep the value between the bracketing
                 // samples, so the cubic cannot overshoot where the rail section ends (a sample
                 // at the far sentinel next to a real one)
-                let j = z_rail.index(y0);
                 let (lo, hi) = (
                     s.z_rail[j].min(s.z_rail[j + 1]),
                     s.z_rail[j].max(s.z_rail[j + 1]),
                 );
-                z_rail.value(y0).clamp(lo, hi)
+                z_rail.eval_at(j, y0).0.clamp(lo, hi)
             };
-            let (h, _) = arc_height(radius_at(&r_roller, rail, y0), -y * sin);
+            let r_cr = if rail {
+                f64::INFINITY
+            } else {
+                r_roller.linear_at(j, y0)
+            };
+            let (h, _) = arc_height(r_cr, -y * sin);
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
         }
         let f = Curve::new(&s.y0, v);
-        let mut yawed = Yawed {
+        Yawed {
             sec: Sections {
                 f: f.clone(),
                 r_wheel: Curve::new(&s.y0, s.r_wheel),
@@ -174,13 +215,21 @@ impl Yawed {
             z_rail,
             sin,
             cos,
-            f_width: f.clone(),
+            f_width: f,
             exact_below: f64::INFINITY,
-        };
-        if s.psi != 0.0 {
-            yawed.fill_width(level);
+            lowest: [f64::INFINITY; SECTION_SAMPLES],
+            neglected: [false; SECTION_SAMPLES],
+            filled: [false; SECTION_SAMPLES],
+            newton_error: 0.0,
         }
-        yawed
+    }
+
+    /// Fills `f_width` of [`Yawed::unfilled`] sections as [`Yawed::up_to`] `level` gives it
+    /// (nothing to fill at zero yaw).
+    pub(crate) fn fill_up_to(&mut self, level: f64) {
+        if self.sin != 0.0 {
+            self.fill_width(level);
+        }
     }
 
     /// Completes `f_width` if `level` reaches `exact_below`.
@@ -189,6 +238,49 @@ impl Yawed {
         if level >= self.exact_below {
             self.fill_width(f64::INFINITY);
         }
+    }
+
+    /// If `level` reaches `exact_below`, fills `f_width` on to [`EXTEND_MARGIN`] times the
+    /// level: the dips of the samples it then reaches are added to those filled before. The
+    /// samples filled are those a [`Yawed::fill_width`] at the highest level so far fills (the
+    /// set only grows with the level), so [`super::kp::intervals`] on it gives what it gives on
+    /// the complete f_width below `exact_below`, as [`Yawed::reach`]'s.
+    #[inline]
+    pub(crate) fn extend(&mut self, level: f64) {
+        if level >= self.exact_below {
+            self.extend_to(EXTEND_MARGIN * level);
+        }
+    }
+
+    fn extend_to(&mut self, level: f64) {
+        const N: usize = SECTION_SAMPLES;
+        if !level.is_finite() {
+            self.fill_width(level);
+            return;
+        }
+        let mut need = [false; N];
+        let mut exact_below = f64::INFINITY;
+        for k in 0..N {
+            let lowest = self.lowest[k];
+            if lowest >= level {
+                exact_below = exact_below.min(lowest);
+            } else {
+                need[k.saturating_sub(2)..(k + 3).min(N)].fill(true);
+            }
+        }
+        let mut w = self.f_width.v;
+        let mut added = false;
+        for k in 0..N {
+            if need[k] && !self.filled[k] && !self.neglected[k] {
+                w[k] = self.sec.f.v[k] + self.strip_floor(self.sec.f.y[k]);
+                self.filled[k] = true;
+                added = true;
+            }
+        }
+        if added {
+            self.f_width.set_values(&w);
+        }
+        self.exact_below = exact_below;
     }
 
     /// `f_width = f + strip_floor` on the samples where it can lie below `level` and two
@@ -256,11 +348,11 @@ impl Yawed {
             let ys = f.y[k] * self.sin;
             // the dip is at least -bound
             let bound = 0.5 * rcw_max * t * t + ys * ys * inv_rcr;
-            if bound <= negligible {
-                neglected[k] = true;
-                continue;
-            }
-            let lowest = f.v[k] - bound;
+            // a neglected dip leaves f_width at f; the interpolation there reads the samples
+            // either side of it too, so below the level it asks for them as any other
+            neglected[k] = bound <= negligible;
+            let lowest = if neglected[k] { f.v[k] } else { f.v[k] - bound };
+            self.lowest[k] = lowest;
             if partial && lowest >= level {
                 exact_below = exact_below.min(lowest);
             } else {
@@ -269,13 +361,15 @@ impl Yawed {
         }
         let mut w = f.v;
         for k in 0..N {
-            if need[k] && !neglected[k] {
+            self.filled[k] = need[k] && !neglected[k];
+            if self.filled[k] {
                 w[k] += self.strip_floor(f.y[k]);
             }
         }
-        let f_width = Curve::new(&f.y, w);
-        self.f_width = f_width;
+        // f_width is sampled at f's y (a copy of f, or filled from it before)
+        self.f_width.set_values(&w);
         self.exact_below = exact_below;
+        self.neglected = neglected;
     }
 
     /// Quadratic model of the left side of (3.10) on the strip at y,
@@ -393,8 +487,16 @@ impl Yawed {
         }
     }
 
-    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw).
+    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw), each end taken
+    /// once Newton's error after a step is below `newton_error`.
     fn strip_ends_newton(&self, y: f64, g: f64) -> (f64, f64) {
+        self.strip_ends_newton_to(y, g, self.newton_error)
+    }
+
+    /// [`Yawed::strip_ends_newton`], each end taken once Newton's error after a step,
+    /// `|curv / der| step^2` (the quadratic model's curvature over the slope at the step's
+    /// start), is below `error`, or the step below [`NEWTON_STEP`].
+    fn strip_ends_newton_to(&self, y: f64, g: f64, error: f64) -> (f64, f64) {
         if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
@@ -430,10 +532,10 @@ impl Yawed {
                     break;
                 }
                 *x = xs - step;
-                // Newton's error after a step is about |val''/(2 val')| step^2 < step^2 / x
-                // (the circles' curvature over the slope): below 1e-9 m the end is exact to
-                // rounding
-                if step.abs() < NEWTON_STEP {
+                // Newton's error after a step is about |val''/(2 val')| step^2, val'' ~ 2 curv
+                // (< step^2 / x: the circles' curvature over the slope); below 1e-9 m the
+                // end is exact to rounding
+                if curv * step * step < error * der.abs() || step.abs() < NEWTON_STEP {
                     break;
                 }
             }
@@ -837,10 +939,16 @@ fn force_at(
     p0: &mut [f64; MAX_PATCHES],
     count: &mut usize,
 ) -> Result<f64, ContactError> {
+    // the elastic refinement's edge search tells the strips' ends apart to rounding
+    yawed.newton_error = if res.elastic { 0.0 } else { NEWTON_ERROR };
     let g_ref0 = match width_case(yawed, delta)? {
         WidthCase::Kp => {
             let delta0 = EPSILON * delta;
-            yawed.reach(delta0);
+            if res.elastic {
+                yawed.reach(delta0);
+            } else {
+                yawed.extend(delta0);
+            }
             // the lateral extent of the interpenetration region, (3.2) with (3.10)
             *count = intervals(&yawed.f_width, delta0, ivs)?;
             for c in 0..*count {
@@ -1311,9 +1419,15 @@ pub fn solve_with(
     // the warm start's prediction, or the Hertzian guess (whose roots lie at 0.6-1.0 of it)
     let warm_guess = warm.and_then(|w| w.predict(normal_force));
     let guess = warm_guess.unwrap_or_else(hertz);
-    // the yawed strips' dips where approaches up to twice the guess can reach them, completed
-    // should the search go deeper
-    let mut yawed = Yawed::up_to(sections, EPSILON * WIDTH_REACH * guess);
+    // the yawed strips' dips where approaches up to twice the guess (the guess itself without
+    // the elastic refinement) can reach them, completed (filled on) should the search go deeper
+    let mut yawed = Yawed::unfilled(sections);
+    let reach = if res.elastic {
+        WIDTH_REACH
+    } else {
+        REALTIME_WIDTH_REACH
+    };
+    yawed.fill_up_to(EPSILON * reach * guess);
     let mut ivs = [Interval::default(); MAX_PATCHES];
     let mut sets = [StripSet::EMPTY; MAX_PATCHES];
     let mut p0 = [0.0; MAX_PATCHES];
@@ -1361,7 +1475,8 @@ mod tests {
                 for k in 0..=40 {
                     let t = -15e-3 + k as f64 * 0.75e-3;
                     for gap in [1e-6, 2e-5, 1e-4, 1e-3] {
-                        let (a0, b0) = y.strip_ends_newton(t, gap);
+                        // Newton to its last step (the rounding of the residual)
+                        let (a0, b0) = y.strip_ends_newton_to(t, gap, 0.0);
                         let (a1, b1) = y.strip_ends_unyawed(t, gap);
                         assert!(b0 > 0.0 && a0 < 0.0, "{a0} {b0}");
                         assert_eq!(a1, -b1);
@@ -1380,9 +1495,11 @@ mod tests {
 
     /// The yawed sections built up to a level give the complete ones' intervals, to the bit,
     /// for every level below their `exact_below`, and a deeper level completes them: S1002 on
-    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 5, 25 and 50 mrad, both wheels, at the
-    /// level of an EKP solve at 80 kN. The dips skipped lie above the bound that let them be
-    /// skipped.
+    /// UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 0.3, 5, 25 and 50 mrad (at 0.3 mrad
+    /// most dips are neglected, [`DIP_NEGLIGIBLE`]: the complete sections neglect them too),
+    /// both wheels, at the level of an EKP solve at 80 kN. The dips skipped lie above the bound
+    /// that let them be skipped. Sections filled on level by level ([`Yawed::extend`], the
+    /// real-time solve's) give the complete intervals at each level.
     #[test]
     fn yawed_sections_up_to_a_level_give_the_complete_intervals() {
         use super::super::kp::intervals;
@@ -1392,7 +1509,7 @@ mod tests {
         let (mut cases, mut skipped, mut samples) = (0usize, 0usize, 0usize);
         for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
             for dy in [-1e-3, 0.0, 1e-3, 2.5e-3, 4e-3, 5e-3] {
-                for psi in [0.005, 0.025, 0.05] {
+                for psi in [0.0003, 0.005, 0.025, 0.05] {
                     let c = g
                         .solve(dy, psi, Roll::Equilibrium, surface)
                         .expect("geometry");
@@ -1434,6 +1551,24 @@ mod tests {
                         reached.reach(part.exact_below);
                         assert_eq!(reached.f_width.v, full.f_width.v);
                         assert_eq!(reached.exact_below, f64::INFINITY);
+                        // filled on from a quarter of the level, level by level up to 3 times
+                        // it: the complete intervals at each
+                        let mut extended = Yawed::up_to(&s, 0.25 * level);
+                        for j in 0..=60 {
+                            let l = level * 0.05 * j as f64;
+                            if l >= 0.1 {
+                                break;
+                            }
+                            extended.extend(l);
+                            assert!(extended.exact_below > l);
+                            let mut a = [Interval::default(); MAX_PATCHES];
+                            let mut b = [Interval::default(); MAX_PATCHES];
+                            let na = intervals(&full.f_width, l, &mut a);
+                            let nb = intervals(&extended.f_width, l, &mut b);
+                            let at = format!("{surface:?} dy {dy} psi {psi} {side:?} level {l}");
+                            assert_eq!(na, nb, "extended, {at}");
+                            assert_eq!(a, b, "extended, {at}");
+                        }
                         cases += 1;
                     }
                 }
@@ -1444,7 +1579,7 @@ mod tests {
             "{cases} sections: {:.1} % of the samples' dips differ",
             100.0 * share
         );
-        assert_eq!(cases, 72);
+        assert_eq!(cases, 96);
         assert!(share > 0.2, "{share}");
     }
 
@@ -1453,7 +1588,7 @@ mod tests {
     /// every dip computed. The lateral extent f_width differs by no more than the constant,
     /// and the force of the EKP strips at the approach of an 80 kN solve by less than 1e-6 of
     /// it (the real-time search's tolerance is 1e-3). Measured: f_width within 7.8e-12 m, the
-    /// force within 2.7e-8; of the samples with a dip, 2143 neglected and 5355 computed (the
+    /// force within 3.0e-8; of the samples with a dip, 2128 neglected and 5355 computed (the
     /// bound exceeds the constant where the rail's slope, or y on the roller, is larger).
     #[test]
     fn negligible_dips_change_the_patch_below_the_tolerance() {
@@ -1745,8 +1880,10 @@ mod tests {
     /// switches) and the warm one is the one next to the earlier solve's, within
     /// [`WARM_RATIO`] of its power-law prediction.
     ///
-    /// Measured: 2.45 force evaluations per solve against the cold search's 4.48 (bound: the
-    /// measured count); 5 of the 208 cases continue another root than the cold search's
+    /// Measured when written: 2.45 force evaluations per solve against the cold search's 4.48
+    /// (bound: the measured count; 2.14 against 4.13 since the march's start above the target
+    /// at 0.75 of the prediction, with 2 cases on another root); 5 of the 208 cases continue
+    /// another root than the cold search's
     /// smallest, all at 25 mrad or dy 5 mm: 1.4-8.6 % deeper on four, and 28 % on the 1 m
     /// roller at dy 5 mm, 100 kN, right wheel (1.306e-4 against 1.024e-4 m), where the force
     /// carries N at both and falls below it between them: 20 um earlier only the deeper root

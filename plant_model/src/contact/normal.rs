@@ -6,7 +6,7 @@
 //! Everything here is allocation-free: fixed-size arrays on the stack only.
 #![allow(clippy::needless_range_loop)]
 
-use super::{ELEMENTS, LocalSections, Patch, SECTION_SAMPLES, STRIPS};
+use super::{ELEMENT_CENTRES, ELEMENTS, LocalSections, Patch, SECTION_SAMPLES, STRIPS};
 use super::{ekp, hertz, kp};
 use std::cell::Cell;
 use std::f64::consts::PI;
@@ -364,21 +364,9 @@ pub(crate) struct Curve {
 
 impl Curve {
     pub fn new(y: &[f64; SECTION_SAMPLES], v: [f64; SECTION_SAMPLES]) -> Self {
-        let n = SECTION_SAMPLES;
         let mut d1 = [0.0; SECTION_SAMPLES];
         let mut d2 = [0.0; SECTION_SAMPLES];
-        for k in 1..n - 1 {
-            let h0 = y[k] - y[k - 1];
-            let h1 = y[k + 1] - y[k];
-            let s0 = (v[k] - v[k - 1]) / h0;
-            let s1 = (v[k + 1] - v[k]) / h1;
-            d1[k] = (s0 * h1 + s1 * h0) / (h0 + h1);
-            d2[k] = 2.0 * (s1 - s0) / (h0 + h1);
-        }
-        d1[0] = (v[1] - v[0]) / (y[1] - y[0]);
-        d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
-        d2[0] = d2[1];
-        d2[n - 1] = d2[n - 2];
+        derivatives(y, &v, &mut d1, &mut d2);
         Curve {
             y: *y,
             v,
@@ -388,8 +376,15 @@ impl Curve {
         }
     }
 
+    /// The curve through the values `v` at the same samples, in place: what
+    /// [`Curve::new`]`(&self.y, *v)` gives.
+    pub fn set_values(&mut self, v: &[f64; SECTION_SAMPLES]) {
+        self.v = *v;
+        derivatives(&self.y, &self.v, &mut self.d1, &mut self.d2);
+    }
+
     /// Index k with y[k] <= t < y[k+1], clamped to [0, n-2].
-    #[inline]
+    #[inline(always)]
     pub fn index(&self, t: f64) -> usize {
         const LAST: usize = SECTION_SAMPLES - 2;
         const MAX_WALK: usize = 6;
@@ -406,12 +401,22 @@ impl Curve {
             }
             steps += 1;
             if steps > MAX_WALK {
-                k = y.partition_point(|&yy| yy <= t).saturating_sub(1).min(LAST);
+                k = self.search(t);
                 break;
             }
         }
         self.hint.set(k);
         k
+    }
+
+    /// [`Curve::index`] by a binary search (far from the last interval).
+    #[cold]
+    #[inline(never)]
+    fn search(&self, t: f64) -> usize {
+        self.y
+            .partition_point(|&yy| yy <= t)
+            .saturating_sub(1)
+            .min(SECTION_SAMPLES - 2)
     }
 
     /// Value and first derivative at t (linear extrapolation outside the samples).
@@ -422,7 +427,7 @@ impl Curve {
 
     /// [`Curve::eval`] with the interval k = [`Curve::index`]`(t)` already found (of this curve
     /// or of one sampled at the same y).
-    #[inline]
+    #[inline(always)]
     pub fn eval_at(&self, k: usize, t: f64) -> (f64, f64) {
         let h = self.y[k + 1] - self.y[k];
         let s = (t - self.y[k]) / h;
@@ -437,18 +442,12 @@ impl Curve {
         }
         let (v0, v1) = (self.v[k], self.v[k + 1]);
         let (m0, m1) = (self.d1[k] * h, self.d1[k + 1] * h);
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
-        let h10 = s3 - 2.0 * s2 + s;
-        let h01 = -2.0 * s3 + 3.0 * s2;
-        let h11 = s3 - s2;
-        let val = h00 * v0 + h10 * m0 + h01 * v1 + h11 * m1;
-        let dh00 = 6.0 * s2 - 6.0 * s;
-        let dh10 = 3.0 * s2 - 4.0 * s + 1.0;
-        let dh01 = -6.0 * s2 + 6.0 * s;
-        let dh11 = 3.0 * s2 - 2.0 * s;
-        let der = (dh00 * v0 + dh10 * m0 + dh01 * v1 + dh11 * m1) / h;
+        // the Hermite cubic v0 h00 + m0 h10 + v1 h01 + m1 h11 in powers of s (Horner)
+        let dv = v1 - v0;
+        let c2 = 3.0 * dv - 2.0 * m0 - m1;
+        let c3 = m0 + m1 - 2.0 * dv;
+        let val = v0 + s * (m0 + s * (c2 + s * c3));
+        let der = (m0 + s * (2.0 * c2 + 3.0 * s * c3)) / h;
         (val, der)
     }
 
@@ -519,6 +518,29 @@ impl Curve {
         }
         0.5 * (a + b)
     }
+}
+
+/// The three-point slopes and second derivatives of [`Curve`] for the values v at the samples y.
+#[inline]
+fn derivatives(
+    y: &[f64; SECTION_SAMPLES],
+    v: &[f64; SECTION_SAMPLES],
+    d1: &mut [f64; SECTION_SAMPLES],
+    d2: &mut [f64; SECTION_SAMPLES],
+) {
+    let n = SECTION_SAMPLES;
+    for k in 1..n - 1 {
+        let h0 = y[k] - y[k - 1];
+        let h1 = y[k + 1] - y[k];
+        let s0 = (v[k] - v[k - 1]) / h0;
+        let s1 = (v[k + 1] - v[k]) / h1;
+        d1[k] = (s0 * h1 + s1 * h0) / (h0 + h1);
+        d2[k] = 2.0 * (s1 - s0) / (h0 + h1);
+    }
+    d1[0] = (v[1] - v[0]) / (y[1] - y[0]);
+    d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
+    d2[0] = d2[1];
+    d2[n - 1] = d2[n - 2];
 }
 
 /// Rolling radius at a lateral position as stored in the sections (R_cw or R_cr); an infinite
@@ -615,7 +637,7 @@ impl StripSet {
             // (p - c) / r per element: a branch-free map, so the square roots and divisions
             // run on vector lanes
             for j in 0..m {
-                let rx = (self.x_trail[i] + (j as f64 + 0.5) * dx) - self.x_ref;
+                let rx = (self.x_trail[i] + ELEMENT_CENTRES[j] * dx) - self.x_ref;
                 let r2 = rx * rx + ry2;
                 let v = (a * shape[j] - c) / r2.sqrt();
                 q[j] = if r2 > 0.0 { v } else { 0.0 };
@@ -870,11 +892,13 @@ pub(crate) fn finish_patch(patch: &mut Patch) {
 }
 
 /// Scales the element pressures of `patches` by `factor` (the last step that makes the pressure
-/// integrate exactly to the given normal force).
+/// integrate exactly to the given normal force; finite). Only the strips and elements in use:
+/// [`StripSet::write_patch`] leaves the others 0.
 pub(crate) fn scale_pressure(patches: &mut [Patch], factor: f64) {
     for patch in patches.iter_mut() {
-        for row in patch.p.iter_mut() {
-            for p in row.iter_mut() {
+        let ne = patch.elements();
+        for row in patch.p.iter_mut().take(patch.n_strips.min(STRIPS)) {
+            for p in row[..ne].iter_mut() {
                 *p *= factor;
             }
         }
@@ -1150,9 +1174,14 @@ const FIRST: f64 = 0.9;
 /// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
 const START: f64 = 0.85;
 /// Start of the march of [`find_penetration`] where the force at the first point already
-/// exceeds the target (the guess too deep: the sections are far from Hertzian), as a fraction
-/// of the predicted root.
-const START_ABOVE: f64 = 0.7;
+/// exceeds the target (the guess too deep: the sections are far from Hertzian, or a second
+/// patch shares the load), as a fraction of the predicted root. 0.75 (0.7 before): on the 208
+/// cases of `find_penetration_finds_the_smallest_root_on_s1002_uic60` no root missed at 0.7,
+/// 0.75 or 0.8, 4.32 -> 4.13 -> 3.93 evaluations per real-time solve; on the 1026 cases of
+/// the shipped rig's sections table (dy -2..7 mm, yaw -40..40 mrad, 40-120 kN, both wheels)
+/// 0.75 and 0.8 find 0.7's roots (approach within 8.5e-4, the tolerance's). An earlier force
+/// put one case above its smallest root at 0.8, hence the margin.
+const START_ABOVE: f64 = 0.75;
 /// Largest step ratio of the upward march of [`find_penetration`].
 const STEP: f64 = 1.08;
 /// Relative tolerance of the normal force in the search for the approach, for
@@ -1260,6 +1289,58 @@ pub(crate) mod tests {
             s.z_rail[k] = y * y / (2.0 * r_rail_lat);
         }
         s
+    }
+
+    /// [`Curve::index`] walks from the interval of its last lookup: it gives the interval of a
+    /// binary search, whatever the order of the lookups, on halves sampled uniformly (the geometry's
+    /// windows, cut short on one side), on a blend of two such windows (the sections table's
+    /// interpolation) and on samples far from uniform, at points inside and outside the
+    /// samples, on them, and at infinities and NaN.
+    #[test]
+    fn curve_index_is_the_binary_search_interval() {
+        const N: usize = SECTION_SAMPLES;
+        const MID: usize = N / 2;
+        let window = |lo: f64, hi: f64| {
+            let mut y = [0.0; N];
+            for k in 0..N {
+                y[k] = if k < MID {
+                    -lo * (MID - k) as f64 / MID as f64
+                } else {
+                    hi * (k - MID) as f64 / (N - 1 - MID) as f64
+                };
+            }
+            y
+        };
+        let (a, b) = (window(0.025, 0.025), window(0.011, 0.025));
+        let mut blend = [0.0; N];
+        let mut uneven = [0.0; N];
+        for k in 0..N {
+            blend[k] = 0.3 * a[k] + 0.7 * b[k];
+            let u = k as f64 / (N - 1) as f64 - 0.4;
+            uneven[k] = u * u * u;
+        }
+        let mut checked = 0;
+        for y in [a, b, blend, uneven] {
+            let c = Curve::new(&y, [0.0; N]);
+            let reference = |t: f64| {
+                y.partition_point(|&yy| yy <= t)
+                    .saturating_sub(1)
+                    .min(N - 2)
+            };
+            let (lo, hi) = (y[0], y[N - 1]);
+            let mut points = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            for k in 0..=4000 {
+                points.push(lo - 0.01 + (hi - lo + 0.02) * k as f64 / 4000.0);
+            }
+            for k in 0..N {
+                points.extend([y[k], y[k].next_up(), y[k].next_down()]);
+            }
+            for t in points {
+                assert_eq!(c.index(t), reference(t), "t = {t:e}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 4 * 4000);
     }
 
     /// Two lobes: the rail touches at O and, `gap` higher, again around y = d.
