@@ -68,7 +68,7 @@
 //! this one converge in tens):
 //! * the Jacobian d(Delta E_k)/dF_i by forward differences of [`JACOBIAN_STEPS`], its n virtual
 //!   tests in parallel; a backward one where the forward probe's J jumps far above the point's
-//!   (`jumps`: a change of regime within the step);
+//!   (`jumps`: a change of regime within the step), a quarter step where both do;
 //! * the step `(J^T J + lambda diag(J^T J)) dx = -J^T Delta E`, each factor's change within
 //!   [`MAX_STEPS`];
 //! * an accepted step (J lower) updates the Jacobian by Broyden's rank-one formula and lowers
@@ -130,8 +130,9 @@ pub const JACOBIAN_STEPS: [f64; 5] = [0.02, 0.02, 0.05, 0.05, 0.2];
 /// than [`JUMP_RATIO`] times it and [`JUMP_MIN_PCT`] above it. Near the optimum the deviations
 /// can change regime within one step (case 12 of Table 6.1: +2 % on the left vertical
 /// reference at J = 1.8 % gives J = 29.8 %, the rig's wheelset settling in another contact
-/// state), and a difference across that edge is no model of either side; the backward
-/// difference is taken instead when it stays nearer.
+/// state), and a difference across that edge is no model of either side: the backward
+/// difference is taken instead, and where that jumps too, one of [`JUMP_STEP`] of the step
+/// forward or backward; if every probe jumps, the nearest.
 fn jumps(at: f64, probe: f64) -> bool {
     probe > JUMP_RATIO * at && probe > at + JUMP_MIN_PCT
 }
@@ -139,6 +140,8 @@ fn jumps(at: f64, probe: f64) -> bool {
 /// See [`jumps`].
 const JUMP_RATIO: f64 = 4.0;
 const JUMP_MIN_PCT: f64 = 5.0;
+/// Where both full difference steps jump, the steps tried next, as a fraction of the full ones.
+const JUMP_STEP: f64 = 0.25;
 
 /// Largest change of each factor in one step of the optimal correction (the whole step is
 /// shortened in proportion): the model is linear only near the point it was measured at.
@@ -567,34 +570,36 @@ fn jacobian(
         .into_par_iter()
         .map(|i| {
             let mut last = None;
+            // The nearest probe that jumped, kept in case every one does.
             let mut jumped: Option<(DVector<f64>, Evaluation)> = None;
-            for h in [JACOBIAN_STEPS[i], -JACOBIAN_STEPS[i]] {
+            let h = JACOBIAN_STEPS[i];
+            for (k, step) in [h, -h, JUMP_STEP * h, -JUMP_STEP * h]
+                .into_iter()
+                .enumerate()
+            {
+                // the shorter steps only where both full ones jumped
+                if k >= 2 && (jumped.is_none() || last.is_some()) {
+                    break;
+                }
                 let mut x = x0.clone();
-                x[i] += h;
+                x[i] += step;
                 match engine.evaluate(&with_params(&x)) {
                     Ok(ev) => {
                         progress(opts, engine, &format!("optimal, d/dF{}", i + 1), &ev);
-                        let column = (residuals(&ev) - &r0) / h;
-                        if let Some(forward) = jumped {
-                            // Of the two sides, the one that stayed nearer.
-                            return Ok(if ev.j_pct < forward.1.j_pct {
-                                (column, ev)
-                            } else {
-                                forward
-                            });
+                        let column = (residuals(&ev) - &r0) / step;
+                        if !jumps(at.j_pct, ev.j_pct) {
+                            return Ok((column, ev));
                         }
-                        if h > 0.0 && jumps(at.j_pct, ev.j_pct) {
+                        if jumped.as_ref().is_none_or(|j| ev.j_pct < j.1.j_pct) {
                             jumped = Some((column, ev));
-                            continue;
                         }
-                        return Ok((column, ev));
                     }
                     Err(EngineError::EndedEarly { t, cause }) => last = Some((t, cause)),
                     Err(e) => return Err(e),
                 }
             }
-            if let Some(forward) = jumped {
-                return Ok(forward);
+            if let Some(nearest) = jumped {
+                return Ok(nearest);
             }
             let (t, cause) = last.expect("two tries");
             Err(EngineError::EndedEarly { t, cause })
