@@ -30,7 +30,7 @@
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
     ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
-    kp_p0, radius_at, search_penetration,
+    kp_p0, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -176,7 +176,8 @@ impl Yawed {
     pub(crate) fn unfilled(s: &LocalSections) -> Self {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
-        let r_roller = Curve::new(&s.y0, s.r_roller);
+        // the radii are interpolated linearly only
+        let r_roller = Curve::linear_only(&s.y0, s.r_roller);
         let (sin, cos) = s.psi.sin_cos();
         let mut v = [0.0; SECTION_SAMPLES];
         for k in 0..SECTION_SAMPLES {
@@ -208,7 +209,7 @@ impl Yawed {
         Yawed {
             sec: Sections {
                 f: f.clone(),
-                r_wheel: Curve::new(&s.y0, s.r_wheel),
+                r_wheel: Curve::linear_only(&s.y0, s.r_wheel),
                 r_roller,
                 rail,
             },
@@ -379,10 +380,8 @@ impl Yawed {
     #[inline]
     fn rolling_model(&self, y: f64) -> (f64, f64, f64, f64) {
         let rcw = self.sec.r_wheel.linear(y);
-        let (r0, slope) = self.rail_rolling(0.0, y);
-        let y0 = y * self.cos;
-        let rcr = radius_at(&self.sec.r_roller, self.sec.rail, y0);
-        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second(y0) * self.sin * self.sin;
+        let (r0, slope, second, rcr) = self.rail_centre(y);
+        let mut curv = 0.5 / rcw + 0.5 * second * self.sin * self.sin;
         if rcr.is_finite() {
             curv += 0.5 * self.cos * self.cos / rcr;
         }
@@ -463,6 +462,26 @@ impl Yawed {
         (zr + h, dzr * self.sin + dh * self.cos)
     }
 
+    /// [`Yawed::rail_rolling`] at the strip's centre (x = 0), with the rail profile's second
+    /// derivative and R_cr there: `(z_r(0, y), slope, z_r''(y cos psi), R_cr)`, one interval
+    /// search for all (the same values as the separate evaluations).
+    #[inline]
+    fn rail_centre(&self, y: f64) -> (f64, f64, f64, f64) {
+        // rail_rolling's y0 and x0 at x = 0
+        let y0 = y * self.cos;
+        let x0 = -(y * self.sin);
+        let k = self.z_rail.index(y0);
+        let (zr, dzr) = self.z_rail.eval_at(k, y0);
+        let rcr = self.roller_radius_at(k, y0);
+        let (h, dh) = arc_height(rcr, x0);
+        (
+            zr + h,
+            dzr * self.sin + dh * self.cos,
+            self.z_rail.second_at(k, y0),
+            rcr,
+        )
+    }
+
     /// R_cr at y0 in the interval k of the samples (infinite on the rail).
     #[inline]
     fn roller_radius_at(&self, k: usize, y0: f64) -> f64 {
@@ -501,11 +520,8 @@ impl Yawed {
             return (0.0, 0.0);
         }
         let rcw = self.sec.r_wheel.linear(y);
-        let (r0, slope) = self.rail_rolling(0.0, y);
-        let y0 = y * self.cos;
-        let k0 = self.z_rail.index(y0);
-        let rcr = self.roller_radius_at(k0, y0);
-        let mut curv = 0.5 / rcw + 0.5 * self.z_rail.second_at(k0, y0) * self.sin * self.sin;
+        let (r0, slope, second, rcr) = self.rail_centre(y);
+        let mut curv = 0.5 / rcw + 0.5 * second * self.sin * self.sin;
         if rcr.is_finite() {
             curv += 0.5 * self.cos * self.cos / rcr;
         }

@@ -376,6 +376,19 @@ impl Curve {
         }
     }
 
+    /// The curve through `v` for [`Curve::linear`] / [`Curve::linear_at`] only (the radii): its
+    /// slopes and second derivatives are left 0, so [`Curve::eval`] and [`Curve::second`] do
+    /// not apply.
+    pub fn linear_only(y: &[f64; SECTION_SAMPLES], v: [f64; SECTION_SAMPLES]) -> Self {
+        Curve {
+            y: *y,
+            v,
+            d1: [0.0; SECTION_SAMPLES],
+            d2: [0.0; SECTION_SAMPLES],
+            hint: Cell::new(SECTION_SAMPLES / 2),
+        }
+    }
+
     /// The curve through the values `v` at the same samples, in place: what
     /// [`Curve::new`]`(&self.y, *v)` gives.
     pub fn set_values(&mut self, v: &[f64; SECTION_SAMPLES]) {
