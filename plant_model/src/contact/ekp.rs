@@ -792,8 +792,15 @@ fn ekp_strips(
     let mut g = [0.0; STRIPS];
     let mut h = [0.0; STRIPS];
     let mut xc = [0.0; STRIPS];
+    // f's slope and second derivative at the strips, for the corrections' curvature (one
+    // interval search per strip for all three)
+    let mut df = [0.0; STRIPS];
+    let mut d2f = [0.0; STRIPS];
     for i in 0..n {
-        let fi = f.value(set.y[i]);
+        let k = f.index(set.y[i]);
+        let (fi, dfi) = f.eval_at(k, set.y[i]);
+        df[i] = dfi;
+        d2f[i] = f.second_at(k, set.y[i]);
         g[i] = mode.g(fi, set.y[i]);
         let (xt, xl) = y.strip_ends(set.y[i], mode.g_signed(fi, set.y[i]));
         set.x_trail[i] = xt;
@@ -801,7 +808,9 @@ fn ekp_strips(
         h[i] = 0.5 * (xl - xt);
         xc[i] = 0.5 * (xl + xt);
     }
-    let f_ref = f.value(iv.y_ref);
+    let k_ref = f.index(iv.y_ref);
+    let (f_ref, df_ref) = f.eval_at(k_ref, iv.y_ref);
+    let curv_ref = (df_ref, f.second_at(k_ref, iv.y_ref));
     let g_ref = mode.g(f_ref, iv.y_ref);
     let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, mode.g_signed(f_ref, iv.y_ref));
     let h_ref = 0.5 * (xl_ref - xt_ref);
@@ -809,7 +818,12 @@ fn ekp_strips(
     set.y_ref = iv.y_ref;
     set.delta_local = delta - iv.f_ref;
     let mut factor = [1.0; STRIPS];
-    corrections(y, iv, mode, n, &set.y, &g, g_ref, crest, &mut factor);
+    let slopes = Slopes {
+        df: &df,
+        d2f: &d2f,
+        at_ref: curv_ref,
+    };
+    corrections(iv, mode, n, &set.y, &g, g_ref, &slopes, crest, &mut factor);
     let amp = if h_ref > 0.0 { 1.0 / h_ref } else { 0.0 };
     let i_ref = (((iv.y_ref - iv.ya) / set.dy).floor().max(0.0) as usize).min(n - 1);
     set.p_ref = factor[i_ref] * factor[i_ref];
@@ -822,41 +836,49 @@ fn ekp_strips(
     }
 }
 
+/// f's slope and second derivative at the strips and at the reference point, for
+/// [`corrections`].
+struct Slopes<'a> {
+    df: &'a [f64; STRIPS],
+    d2f: &'a [f64; STRIPS],
+    at_ref: (f64, f64),
+}
+
 /// The correction factors `(k1 - 1 + k2(y_i)) / k1` of (3.12)/(3.13) per strip; all 1 where the
 /// compressed interpenetration has no negative curvature (single convex patch).
 #[allow(clippy::too_many_arguments)]
 fn corrections(
-    y: &Yawed,
     iv: &Interval,
     mode: GMode,
     n: usize,
     ys: &[f64; STRIPS],
     g: &[f64; STRIPS],
     g_ref: f64,
+    slopes: &Slopes,
     crest: CrestPressure,
     factor: &mut [f64; STRIPS],
 ) {
-    let f = &y.sec.f;
     if g_ref <= 0.0 {
         return;
     }
     let dg = mode.dg();
     // (3.17)/(3.18): curvature of the compressed g, normalised by its value at the reference
-    let curv = |t: f64| compressed_curvature(dg * f.eval(t).1, dg * f.second(t));
-    let c0 = curv(iv.y_ref);
+    let curv = |(d1, d2): (f64, f64)| compressed_curvature(dg * d1, dg * d2);
+    let at = |i: usize| (slopes.df[i], slopes.d2f[i]);
+    let c0 = curv(slopes.at_ref);
     if c0 <= 0.0 {
         return;
     }
     let mut cn = [0.0; STRIPS];
     let mut m = usize::MAX;
     for i in 1..n - 1 {
-        cn[i] = curv(ys[i]) / c0;
+        cn[i] = curv(at(i)) / c0;
         if cn[i] < -1e-6 && (m == usize::MAX || cn[i] < cn[m]) {
             m = i;
         }
     }
-    cn[0] = curv(ys[0]) / c0;
-    cn[n - 1] = curv(ys[n - 1]) / c0;
+    cn[0] = curv(at(0)) / c0;
+    cn[n - 1] = curv(at(n - 1)) / c0;
     if m == usize::MAX {
         return;
     }
