@@ -350,7 +350,11 @@ fn sweep<const FIELD: bool>(
             x_prev[l] = patch.x_lead[i];
         }
         let (mut tx, mut ty) = ([0.0; LANES], [0.0; LANES]);
-        for j in (0..patch.elements()).rev() {
+        // per strip, the sums over its elements of fx, fy, mz, slipping elements and power per
+        // unit element area (the strip's elements share it: multiplied once at its end)
+        let mut strip = [[0.0f64; LANES]; 5];
+        let ne = patch.elements();
+        for j in (0..ne).rev() {
             for l in 0..m {
                 let i = group[l];
                 let x = trail[l] + ELEMENT_CENTRES[j] * dx[l];
@@ -376,16 +380,15 @@ fn sweep<const FIELD: bool>(
                         sx = -s_mag * tx_h / mag;
                         sy = -s_mag * ty_h / mag;
                     }
-                    acc[4][l] += da[l];
-                    acc[5][l] += bound * s_mag * da[l];
+                    strip[3][l] += 1.0;
+                    strip[4][l] += bound * s_mag;
                 } else {
                     tx[l] = tx_h;
                     ty[l] = ty_h;
                 }
-                acc[0][l] += tx[l] * da[l];
-                acc[1][l] += ty[l] * da[l];
-                acc[2][l] += (x * ty[l] - y[l] * tx[l]) * da[l];
-                acc[3][l] += da[l];
+                strip[0][l] += tx[l];
+                strip[1][l] += ty[l];
+                strip[2][l] += x * ty[l] - y[l] * tx[l];
                 if FIELD && let Some(f) = field.as_deref_mut() {
                     f[i][j] = ElementTraction {
                         tau_x: tx[l],
@@ -398,6 +401,14 @@ fn sweep<const FIELD: bool>(
                 }
                 x_prev[l] = x;
             }
+        }
+        for l in 0..m {
+            acc[0][l] += strip[0][l] * da[l];
+            acc[1][l] += strip[1][l] * da[l];
+            acc[2][l] += strip[2][l] * da[l];
+            acc[3][l] += ne as f64 * da[l];
+            acc[4][l] += strip[3][l] * da[l];
+            acc[5][l] += strip[4][l] * da[l];
         }
     }
     acc
