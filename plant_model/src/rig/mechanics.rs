@@ -359,6 +359,22 @@ pub struct Eval {
     pub suspension: [[f64; 3]; 2],
 }
 
+impl Eval {
+    /// The six contact forces on the wheels in the frame (x along the rolling direction, y to
+    /// the left, z up), N.
+    pub fn contact_forces(&self) -> crate::plant::ContactForces {
+        let (l, r) = (&self.wheels[0], &self.wheels[1]);
+        crate::plant::ContactForces {
+            vertical_left: l.force[2],
+            vertical_right: r.force[2],
+            lateral_left: l.force[1],
+            lateral_right: r.force[1],
+            longitudinal_left: l.force[0],
+            longitudinal_right: r.force[0],
+        }
+    }
+}
+
 /// Wheel index 0 = left, 1 = right; sigma = +1, -1.
 const SIDES: [(Side, f64); 2] = [(Side::Left, 1.0), (Side::Right, -1.0)];
 

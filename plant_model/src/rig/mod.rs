@@ -71,7 +71,7 @@ pub mod mechanics;
 use crate::actuator::{ActuatorError, Electromechanical, Hydraulic, HydraulicState};
 use crate::contact::Surface;
 use crate::geometry::{GeometryError, GeometryTable};
-use crate::plant::{Commands, ContactForces, Measurements};
+use crate::plant::{Commands, Measurements};
 use crate::sensors::{SensorModels, Sensors};
 use crate::track::G;
 pub use mechanics::CoreOptions;
@@ -666,7 +666,6 @@ impl RigPlant {
             let (y, yd) = strokes[j];
             *f = act.force_of(&Self::hyd_state(s, j)) + act.end_stop_force(y, yd);
         }
-        let (l, r) = (&e.wheels[0], &e.wheels[1]);
         Measurements {
             time: self.time,
             vertical_left_force: force[0],
@@ -683,14 +682,7 @@ impl RigPlant {
             wheelset_speed: s[OMW],
             wheelset_lateral: -s[YW],
             wheelset_yaw: s[PSW],
-            contact: ContactForces {
-                vertical_left: l.force[2],
-                vertical_right: r.force[2],
-                lateral_left: l.force[1],
-                lateral_right: r.force[1],
-                longitudinal_left: l.force[0],
-                longitudinal_right: r.force[0],
-            },
+            contact: e.contact_forces(),
         }
     }
 }
