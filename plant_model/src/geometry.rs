@@ -2010,14 +2010,31 @@ impl SectionsTable {
                 dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
             }
         };
+        // A surface sample is defined only where it is at every node of the cell: a blend of
+        // [`FAR`] with a real height is neither (a cliff of a fraction of a metre one sample
+        // inside the profile's end, which the yawed sections turn into interpenetration).
+        let blend_surface = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
+            blend(array, dst);
+            let (a, b, c, d) = (
+                at(nodes[0], array),
+                at(nodes[1], array),
+                at(nodes[2], array),
+                at(nodes[3], array),
+            );
+            for k in 0..n {
+                if a[k].max(b[k]).max(c[k]).max(d[k]) >= FAR {
+                    dst[k] = FAR;
+                }
+            }
+        };
         let roller = self.surface != Surface::Rail;
         if self.slots > 1 {
             blend(self.arrays - 1, &mut out.y0);
         } else {
             out.y0 = self.y0;
         }
-        blend(0, &mut out.z_wheel);
-        blend(1, &mut out.z_rail);
+        blend_surface(0, &mut out.z_wheel);
+        blend_surface(1, &mut out.z_rail);
         blend(2, &mut out.r_wheel);
         if roller {
             blend(3, &mut out.r_roller);

@@ -29,8 +29,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, Resolution, StripSet, WarmStart, check_inputs,
-    kp_p0, search_penetration,
+    ContactError, Curve, MAX_PATCHES, Material, PROFILE_END, Resolution, StripSet, WarmStart,
+    check_inputs, kp_p0, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -100,10 +100,6 @@ const NEWTON_STEP: f64 = 1e-9;
 /// 1 m roller at 25 mrad), which leaves an error of about 1e-13 m, so one step takes most
 /// ends instead of two.
 const NEWTON_ERROR: f64 = 1e-11;
-
-/// Section samples at or above this gap lie beyond a profile (the geometry's far sentinel of
-/// 1 m): no contact can reach them.
-const PROFILE_END: f64 = 0.1;
 
 /// The yawed sections of one solve (also the undeformed separation of the exact half-space
 /// reference, [`super::halfspace`]).

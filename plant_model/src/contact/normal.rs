@@ -554,7 +554,44 @@ fn derivatives(
     d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
     d2[0] = d2[1];
     d2[n - 1] = d2[n - 2];
+    // At a profile's end (a neighbour at the geometry's far sentinel) the central difference
+    // would take the cliff to the sentinel for a slope, and the cubic on the last defined
+    // interval would overshoot by a fraction of that cliff (centimetres below the surface): the
+    // slope and second derivative there come from the defined side, as at the array's ends.
+    let end = |k: usize| v[k] >= PROFILE_END;
+    for k in 1..n - 1 {
+        if end(k) {
+            continue;
+        }
+        match (end(k - 1), end(k + 1)) {
+            (true, false) => {
+                d1[k] = (v[k + 1] - v[k]) / (y[k + 1] - y[k]);
+                d2[k] = if k + 2 < n && !end(k + 2) {
+                    d2[k + 1]
+                } else {
+                    0.0
+                };
+            }
+            (false, true) => {
+                d1[k] = (v[k] - v[k - 1]) / (y[k] - y[k - 1]);
+                d2[k] = if k >= 2 && !end(k - 2) {
+                    d2[k - 1]
+                } else {
+                    0.0
+                };
+            }
+            (true, true) => {
+                d1[k] = 0.0;
+                d2[k] = 0.0;
+            }
+            (false, false) => {}
+        }
+    }
 }
+
+/// Section samples at or above this height lie beyond a profile (the geometry's far sentinel,
+/// [`crate::geometry::FAR`], 1 m): no contact can reach them.
+pub(crate) const PROFILE_END: f64 = 0.1;
 
 /// Rolling radius at a lateral position as stored in the sections (R_cw or R_cr); an infinite
 /// radius (rail) stays infinite.
@@ -1354,6 +1391,48 @@ pub(crate) mod tests {
             }
         }
         assert!(checked > 4 * 4000);
+    }
+
+    /// Where a section ends (samples at the geometry's far sentinel beside a parabola, on
+    /// either side), the curve on the defined samples is the parabola's: its slopes and second
+    /// derivative from the defined side, exact for a parabola, and no overshoot on the last
+    /// interval (the central difference across the cliff to the sentinel dug a trench 40 mm deep
+    /// into this parabola).
+    #[test]
+    fn curve_at_a_profile_end_keeps_to_the_defined_side() {
+        const N: usize = SECTION_SAMPLES;
+        let h = 0.05 / (N - 1) as f64;
+        let y: [f64; N] = std::array::from_fn(|k| -0.025 + h * k as f64);
+        let parabola = |t: f64| 2.0 * (t - 0.004) * (t - 0.004);
+        for (first, last) in [(20, N - 1), (0, N - 21), (20, N - 21)] {
+            let v: [f64; N] = std::array::from_fn(|k| {
+                if (first..=last).contains(&k) {
+                    parabola(y[k])
+                } else {
+                    crate::geometry::FAR
+                }
+            });
+            let c = Curve::new(&y, v);
+            for k in first..last {
+                for s in [0.1, 0.25, 0.5, 0.75, 0.9] {
+                    let t = y[k] + s * h;
+                    let (val, der) = c.eval(t);
+                    // the Hermite cubic with the slopes of a parabola's samples: the second
+                    // derivative's error is h^2 f''' / 12 = 0 for a parabola, the value's
+                    // within h^2 f'' / 8 of it on an interval with a one-sided slope
+                    assert!(
+                        (val - parabola(t)).abs() <= 0.125 * 4.0 * h * h + 1e-15,
+                        "samples {first}..={last}, t {t:e}: {val:e} against {:e}",
+                        parabola(t)
+                    );
+                    assert!(
+                        (der - 4.0 * (t - 0.004)).abs() <= 4.0 * h + 1e-12,
+                        "{der:e}"
+                    );
+                }
+                assert!((c.second(y[k]) - 4.0).abs() < 1e-6, "{}", c.second(y[k]));
+            }
+        }
     }
 
     /// Two lobes: the rail touches at O and, `gap` higher, again around y = d.

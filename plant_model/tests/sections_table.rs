@@ -1,0 +1,81 @@
+//! The real-time normal problem on the precomputed sections table, as the plants run it: at every
+//! (y, psi) a wheelset of the shipped rig can take, between the table's nodes, the EKP finds the
+//! approach that carries the wheel load, on both wheels, on the rollers and on the rail.
+//!
+//! Between nodes the table blends the sections of four nodes. Where a node's section ends (the
+//! rail or wheel profile turns away from that node's tangent plane, marked by the geometry's far
+//! sentinel), a blend of the sentinel with a real height, or a cubic whose slope takes the
+//! sentinel's cliff for the surface's, put a wall or a trench a fraction of a metre deep a few
+//! millimetres from the contact, and the yawed sections turned it into interpenetration at zero
+//! approach: no approach carried the load. That happened at 154 (rollers) and 136 (rail) of the
+//! 6342 points here, from the root to the flange (|dy| 4.5-8 mm) and at dy 3.3 mm, -37 mrad.
+
+use rig_plant::LocalSections;
+use rig_plant::contact::case::ContactContext;
+use rig_plant::contact::normal::{Discretisation, solve_normal_with};
+use rig_plant::contact::{MAX_PATCHES, NormalModel, Patch, Surface};
+use rig_plant::geometry::{GeometryTable, SectionsTable, Side, TableGrid};
+
+fn scan(surface: fn(&ContactContext) -> Surface) {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let ctx = ContactContext::from_rig(&rig).expect("contact context");
+    let surface = surface(&ctx);
+    let table = GeometryTable::build(&ctx.geometry, surface, TableGrid::default()).expect("table");
+    let sections = SectionsTable::build(&ctx.geometry, &table);
+    let mut s: LocalSections = sections.lookup(Side::Right, 0.0, 0.0);
+    let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
+    let mut failures = Vec::new();
+    let mut total = 0;
+    // off the nodes (0.25 mm, 5 mm rad): dy -8.2..8.2 mm towards the right rail, yaw
+    // -49.7..50.3 mrad, so that each wheel sees its tread, root and flange
+    for i in 0..=150 {
+        let y = -0.0082 + 0.0164 * i as f64 / 150.0;
+        for j in 0..=20 {
+            let psi = -0.0497 + 0.1 * j as f64 / 20.0;
+            for (side, n) in [(Side::Right, 40.0e3), (Side::Left, 120.0e3)] {
+                total += 1;
+                sections.lookup_into(side, y, psi, &mut s);
+                let what = format!(
+                    "{side:?} wheel, y {:.3} mm, psi {:.1} mrad",
+                    y * 1e3,
+                    psi * 1e3
+                );
+                let k = match solve_normal_with(
+                    NormalModel::Ekp,
+                    &s,
+                    n,
+                    &ctx.material,
+                    Discretisation::RealTime,
+                    None,
+                    &mut buf,
+                ) {
+                    Ok(k) => k,
+                    Err(e) => {
+                        failures.push(format!("{what}: {e}"));
+                        continue;
+                    }
+                };
+                let carried: f64 = buf[..k].iter().map(|p| p.normal_force).sum();
+                if k == 0 || (carried / n - 1.0).abs() > 1e-9 {
+                    failures.push(format!("{what}: {k} patches carry {carried} N of {n} N"));
+                }
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {total} points fail:\n{}",
+        failures.len(),
+        failures[..failures.len().min(20)].join("\n")
+    );
+}
+
+#[test]
+fn realtime_ekp_carries_the_load_everywhere_on_the_roller_table() {
+    scan(|ctx| Surface::Roller { radius: ctx.s0 });
+}
+
+#[test]
+fn realtime_ekp_carries_the_load_everywhere_on_the_rail_table() {
+    scan(|_| Surface::Rail);
+}
