@@ -1783,8 +1783,10 @@ mod tests {
     /// miss: a returned penetration above the fine march's root (one below it is a crossing the
     /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
     /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
-    /// Measured (208 cases): no miss at either; 5.46 and 4.48 force evaluations per solve (on
-    /// 25 x 50 elements, before the real-time grid took 30 along x: 5.49 and 4.49).
+    /// Measured (208 cases, 25 x 20 elements, the march's start above the target at 0.85 or,
+    /// within 10 % of it, 0.95 of the prediction): no miss at either; 4.77 and 3.69 force
+    /// evaluations per solve (at 0.75 without the close start, 25 x 30: 5.46 and 4.48 when
+    /// written, 4.13 at the real-time tolerance after later changes; 25 x 50: 5.49 and 4.49).
     /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
     /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
     /// instead of 8 % it took 5.05, but one case (1 m roller,
@@ -1846,15 +1848,17 @@ mod tests {
     }
 
     /// The penetration search of the EKP on the S1002 / UIC60 1:40 pair as the real-time plant
-    /// solves it (25 x 30 elements; the cases of [`for_each_search_case`]): against the
+    /// solves it ([`Resolution::REALTIME`]; the cases of [`for_each_search_case`]): against the
     /// smallest root found by a fine march from half the returned penetration (steps of 1 %).
     /// The EKP's force is not monotone in the penetration in these sections (its width case
     /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
     /// miss: a returned penetration above the fine march's root (one below it is a crossing the
     /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
     /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
-    /// Measured (208 cases): no miss at either; 5.46 and 4.48 force evaluations per solve (on
-    /// 25 x 50 elements, before the real-time grid took 30 along x: 5.49 and 4.49).
+    /// Measured (208 cases, 25 x 20 elements, the march's start above the target at 0.85 or,
+    /// within 10 % of it, 0.95 of the prediction): no miss at either; 4.77 and 3.69 force
+    /// evaluations per solve (at 0.75 without the close start, 25 x 30: 5.46 and 4.48 when
+    /// written, 4.13 at the real-time tolerance after later changes; 25 x 50: 5.49 and 4.49).
     /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
     /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
     /// instead of 8 % it took 5.05, but one case (1 m roller,
@@ -1867,7 +1871,7 @@ mod tests {
     fn find_penetration_finds_the_smallest_root_on_s1002_uic60() {
         use super::super::normal::{FORCE_TOL, REALTIME_FORCE_TOL, find_penetration};
         let m = Material::STEEL;
-        for (tol, bound) in [(FORCE_TOL, 5.5), (REALTIME_FORCE_TOL, 4.5)] {
+        for (tol, bound) in [(FORCE_TOL, 4.8), (REALTIME_FORCE_TOL, 3.7)] {
             let (mut cases, mut evals, mut misses) = (0usize, 0usize, 0usize);
             for_each_search_case(|label, _, _, _, s, n| {
                 // force_at does not read the tolerance, the search gets `tol`

@@ -163,8 +163,8 @@ pub enum Discretisation {
     /// force to [`REALTIME_FORCE_TOL`], for the real-time plant, which evaluates both wheels
     /// every tick. Its error against [`Discretisation::Full`] on S1002/UIC60 cases is stated in
     /// this module's test `realtime_discretisation_error_against_50x50`: on those profiles it
-    /// is of the size of the 50 x 50 EKP's own change from 50 to 45 strips (area ~5 %, p_max
-    /// ~40 %, |F| ~3.5 % of mu N).
+    /// is of the size of the 50 x 50 EKP's own change from 50 to 45 strips (area ~3 %, p_max
+    /// ~23 %, |F| ~1 % of mu N).
     /// The Hertzian ellipse on [`REALTIME_HERTZ_GRID`]: test
     /// `hertz::tests::realtime_grid_fastsim_error`.
     RealTime,
@@ -172,10 +172,14 @@ pub enum Discretisation {
 
 /// Strips per patch of [`Discretisation::RealTime`].
 pub const REALTIME_STRIPS: usize = 25;
-/// Elements per strip of the KP/EKP patches of [`Discretisation::RealTime`]: FASTSIM's
-/// real-time grid along x, as on the Hertzian ellipse ([`REALTIME_HERTZ_GRID`], where a
-/// coarser one fails the 1 % of mu N bound of `hertz::tests::realtime_grid_fastsim_error`).
-pub const REALTIME_ELEMENTS: usize = 30;
+/// Elements per strip of the KP/EKP patches of [`Discretisation::RealTime`] (and so FASTSIM's
+/// grid along x on them). 20, not the 30 of the Hertzian ellipse's [`REALTIME_HERTZ_GRID`]:
+/// on these patches the strips set the error against [`Discretisation::Full`] (25 x 20 and
+/// 25 x 30 within 0.07 % of area and 0.05 % of mu N of each other,
+/// `tests::realtime_discretisation_error_against_50x50`), and the 1/r integrals of the search
+/// for the approach and FASTSIM cost a third less (dy 5 mm / 25 mrad: 1.19 M instructions per
+/// evaluation of both wheels against 1.31 M).
+pub const REALTIME_ELEMENTS: usize = 20;
 
 /// How finely a KP-family solve resolves its patches and the normal force: strips per patch
 /// (2..=[`STRIPS`]), elements per strip (even, 2..=[`ELEMENTS`]) and the relative tolerance of
@@ -1076,9 +1080,10 @@ where
 /// carrying `target` (the bodies loaded from contact), to the resolution of the upward march:
 /// the march starts at [`FIRST`] times the guess when the force there lies below the target and
 /// within reach of it (no more than 1/[`START`] below the power-law (N ~ delta^{3/2}) prediction
-/// of the root); otherwise it starts at [`START`] times that prediction, or at [`START_ABOVE`]
-/// times it where the force at the first point already reaches the target (halving while the
-/// force still reaches it). It marches up with steps of at most [`STEP`], each aimed at the
+/// of the root); otherwise it starts at [`START`] times that prediction, or, where the force at
+/// the first point already reaches the target, at [`START_CLOSE`] times it when that force is
+/// within [`CLOSE_ABOVE`] of the target and at [`START_ABOVE`] times it when more (halving
+/// while the force still reaches it). It marches up with steps of at most [`STEP`], each aimed at the
 /// root by the power law fitted through the last two points below the target (exponent 3/2
 /// until there are two), until the force reaches the target; the first crossing is then refined
 /// by a safeguarded secant on (ln delta, ln N) with bisection, keeping a lower end below and an
@@ -1125,7 +1130,13 @@ where
         (d1, n1)
     } else {
         // a start below the target
-        let start = if n1 >= target { START_ABOVE } else { START };
+        let start = if n1 >= CLOSE_ABOVE * target {
+            START_ABOVE
+        } else if n1 >= target {
+            START_CLOSE
+        } else {
+            START
+        };
         let mut d = (start * predicted).min(DELTA_MAX);
         let mut n = eval(d, &mut evals)?;
         while n >= target {
@@ -1223,15 +1234,29 @@ where
 const FIRST: f64 = 0.9;
 /// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
 const START: f64 = 0.85;
-/// Start of the march of [`find_penetration`] where the force at the first point already
-/// exceeds the target (the guess too deep: the sections are far from Hertzian, or a second
-/// patch shares the load), as a fraction of the predicted root. 0.75 (0.7 before): on the 208
-/// cases of `find_penetration_finds_the_smallest_root_on_s1002_uic60` no root missed at 0.7,
-/// 0.75 or 0.8, 4.32 -> 4.13 -> 3.93 evaluations per real-time solve; on the 1026 cases of
-/// the shipped rig's sections table (dy -2..7 mm, yaw -40..40 mrad, 40-120 kN, both wheels)
-/// 0.75 and 0.8 find 0.7's roots (approach within 8.5e-4, the tolerance's). An earlier force
-/// put one case above its smallest root at 0.8, hence the margin.
-const START_ABOVE: f64 = 0.75;
+/// Start of the march of [`find_penetration`] where the force at the first point exceeds the
+/// target by [`CLOSE_ABOVE`] or more (the guess too deep: the sections are far from Hertzian,
+/// or a second patch shares the load), as a fraction of the predicted root.
+///
+/// History: 0.7, then 0.75 (4.32 -> 4.13 evaluations per real-time solve on the 208 cases of
+/// `find_penetration_finds_the_smallest_root_on_s1002_uic60`), now 0.85 with [`START_CLOSE`]:
+/// 3.69, no root missed there at 0.75, 0.8, 0.85 or 0.9. On the 98 892 points of the shipped
+/// rig's roller and rail tables (dy -8.5..8.5 mm, yaw -50..50 mrad, 40 / 80 / 120 kN, both
+/// wheels; 25 x 30 elements) 0.85 with [`START_CLOSE`] returns 0.75's root within 1e-3 at all
+/// but 92: 60 deeper roots (by up to 10 %), 32 shallower ones (where 0.75 had missed the
+/// smallest), all where the force has more than one root. The benchmark's dy 5 mm / 25 mrad
+/// right wheel (a second patch: 1.35 times the load at the first point) takes 4 evaluations
+/// instead of 5; 0.9 put 194 points deeper.
+const START_ABOVE: f64 = 0.85;
+/// Force at the first point of [`find_penetration`], as a multiple of the target, below which
+/// the march starts at [`START_CLOSE`] instead of [`START_ABOVE`].
+const CLOSE_ABOVE: f64 = 1.1;
+/// Start of the march of [`find_penetration`] where the force at the first point exceeds the
+/// target by less than [`CLOSE_ABOVE`] (the guess a little too deep, as the Hertzian one is on
+/// the centred S1002 / UIC60 tread), as a fraction of the predicted root: the root lies just
+/// below the first point, so the march starts one step below it (the benchmark's dy 0 case:
+/// 4 evaluations per wheel instead of 7).
+const START_CLOSE: f64 = 0.95;
 /// Largest step ratio of the upward march of [`find_penetration`].
 const STEP: f64 = 1.08;
 /// Relative tolerance of the normal force in the search for the approach, for
@@ -1898,7 +1923,7 @@ pub(crate) mod tests {
         assert!((0.75..0.85).contains(&r05), "{r05}");
     }
 
-    /// The real-time discretisation ([`REALTIME_STRIPS`] strips of 50 elements) against the
+    /// The real-time discretisation ([`REALTIME_STRIPS`] x [`REALTIME_ELEMENTS`]) against the
     /// default 50 x 50 EKP on the S1002 / UIC60 1:40 pair placed as the default setup, on the
     /// rail and on 1 m rollers: dy -1..5 mm, yaw 0 / 25 mrad, 40 / 80 / 120 kN, both wheels,
     /// the primary point's sections with the full window (what the real-time plant uses).
@@ -1909,11 +1934,12 @@ pub(crate) mod tests {
     /// corrections (3.18)-(3.24) take extremes over the strips (the most negative compressed
     /// curvature, the largest r of (3.21)), and the hollow tread makes them act in most cases.
     /// So the same comparison is made for 45 strips, the default's own sensitivity.
-    /// Measured (168 cases): the real-time 25 x 30 elements area 5.4 %, p_max 38 %, |F| 3.4 %
-    /// of mu N at most (25 x 50: 5.5 %, 38 %, 3.4 %; 25 x 20: 5.4 %, 38 %, 3.5 %: the strips,
-    /// not the elements along them, set the error); 45 strips area 2.9 %, p_max 40 %, |F|
-    /// 1.4 %. (20 strips: area 15 %, |F| 6.7 %.) Bounds: about 1.5-2x the measured real-time
-    /// errors.
+    /// Measured (168 cases): the real-time 25 x 20 elements area 3.28 %, p_max 22.9 %, |F|
+    /// 1.05 % of mu N at most (25 x 30: 3.17 %, 22.7 %, 1.01 %: the strips, not the elements
+    /// along them, set the error, which is why 20 elements serve); 45 strips area 3.7 %, p_max
+    /// 21.9 %, |F| 1.1 %. (An earlier state of the EKP, before its strip ends and dips were
+    /// refined: 25 x 30 5.4 %, 38 %, 3.4 %; 20 strips area 15 %, |F| 6.7 %.) Bounds: about
+    /// 1.5x the measured real-time errors.
     #[test]
     fn realtime_discretisation_error_against_50x50() {
         use crate::fastsim::{FastsimParams, fastsim};
@@ -1998,9 +2024,9 @@ pub(crate) mod tests {
         );
         assert!(cases > 150, "{cases}");
         let e = err[0];
-        assert!(e[0] < 0.08, "area {}", e[0]);
-        assert!(e[1] < 0.85, "p_max {}", e[1]);
-        assert!(e[2] < 0.07, "|F| / (mu N) {}", e[2]);
+        assert!(e[0] < 0.05, "area {}", e[0]);
+        assert!(e[1] < 0.35, "p_max {}", e[1]);
+        assert!(e[2] < 0.016, "|F| / (mu N) {}", e[2]);
     }
 
     /// FASTSIM on the Hertzian ellipse on [`REALTIME_STRIPS`] strips of [`ELEMENTS`] elements
