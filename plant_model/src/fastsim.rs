@@ -276,8 +276,8 @@ pub fn fastsim(
     };
     // without a field to fill, the sweep computes no slip velocities
     let acc = match field {
-        Some(f) => sweep::<true>(patch, &rows[..n_rows], &k, Some(f)),
-        None => sweep::<false>(patch, &rows[..n_rows], &k, None),
+        Some(f) => sweep_dispatch::<true>(patch, &rows[..n_rows], &k, Some(f)),
+        None => sweep_dispatch::<false>(patch, &rows[..n_rows], &k, None),
     };
     let sum = |a: &[f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
     let (fx, fy, mz) = (sum(&acc[0]), sum(&acc[1]), sum(&acc[2]));
@@ -310,9 +310,37 @@ struct Sweep {
     v: f64,
 }
 
+/// [`sweep`] compiled for AVX2 where the processor has it (its lanes four wide), else for the
+/// build's baseline; the same operations in the same order, so the same results.
+fn sweep_dispatch<const FIELD: bool>(
+    patch: &Patch,
+    rows: &[usize],
+    k: &Sweep,
+    field: Option<&mut TractionField>,
+) -> [[f64; LANES]; 6] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        return unsafe { sweep_avx2::<FIELD>(patch, rows, k, field) };
+    }
+    sweep::<FIELD>(patch, rows, k, field)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sweep_avx2<const FIELD: bool>(
+    patch: &Patch,
+    rows: &[usize],
+    k: &Sweep,
+    field: Option<&mut TractionField>,
+) -> [[f64; LANES]; 6] {
+    sweep::<FIELD>(patch, rows, k, field)
+}
+
 /// The traction sweep of [`fastsim`] over the non-empty strips `rows`, [`LANES`] at a time: per
 /// lane the sums of fx, fy, mz, area, slip area and friction power. The slip velocities are
 /// computed, and the field filled, only with `FIELD`.
+#[inline(always)]
 fn sweep<const FIELD: bool>(
     patch: &Patch,
     rows: &[usize],
@@ -449,6 +477,48 @@ mod tests {
             Patch::ellipse(5.5e-3, 5.5e-3, N).unwrap(),
             Patch::ellipse(7.2e-3, 4.8e-3, N).unwrap(),
         ]
+    }
+
+    /// The AVX2 build of the traction sweep gives the baseline build's sums and field to the
+    /// bit, in adhesion and in gross slip, with and without the field.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sweep_on_avx2_equals_the_baseline_build() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: nothing to compare");
+            return;
+        }
+        for p in patches() {
+            let rows: Vec<usize> = (0..p.n_strips)
+                .filter(|&i| p.x_lead[i] > p.x_trail[i])
+                .collect();
+            for (xi_x, xi_z, mu) in [(1e-6, 1e-4, 0.35), (3e-3, 0.5, 0.35), (-8e-3, -2.0, 0.2)] {
+                let k = Sweep {
+                    xi_x,
+                    xi_z,
+                    l1: 4.0e-14,
+                    l2: 4.5e-14,
+                    l3: 3.5e-14,
+                    cy: xi_x / 4.5e-14,
+                    cz: 0.5 * xi_z / 3.5e-14,
+                    mu,
+                    v: 20.0,
+                };
+                // SAFETY: AVX2 is present (checked above).
+                let avx = unsafe { sweep_avx2::<false>(&p, &rows, &k, None) };
+                let base = sweep::<false>(&p, &rows, &k, None);
+                assert_eq!(avx, base);
+                // the first set sticks everywhere, the others slip
+                let slip: f64 = base[4].iter().sum();
+                assert_eq!(slip == 0.0, xi_x == 1e-6, "slip area {slip}");
+                let mut fa = Box::new(empty_field());
+                let mut fb = Box::new(empty_field());
+                // SAFETY: as above.
+                let avx = unsafe { sweep_avx2::<true>(&p, &rows, &k, Some(&mut fa)) };
+                assert_eq!(avx, sweep::<true>(&p, &rows, &k, Some(&mut fb)));
+                assert!(fa == fb);
+            }
+        }
     }
 
     /// At vanishing creepage (no slip anywhere) FASTSIM reproduces Kalker's linear theory for

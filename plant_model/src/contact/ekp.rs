@@ -1978,8 +1978,13 @@ mod tests {
                 let area = |p: &[Patch; MAX_PATCHES]| p.iter().map(|q| q.area).sum::<f64>();
                 let p_max =
                     |p: &[Patch; MAX_PATCHES]| p.iter().fold(0.0_f64, |a, q| a.max(q.p_max));
-                assert!(rel(area(&hot), area(&cold)) < 2e-3, "{label}: area");
-                assert!(rel(p_max(&hot), p_max(&cold)) < 2e-3, "{label}: p_max");
+                let (a, b) = (area(&hot), area(&cold));
+                assert!(rel(a, b) < 2e-3, "{label}: area {a:e} warm, {b:e} cold");
+                let (a, b) = (p_max(&hot), p_max(&cold));
+                assert!(
+                    rel(a, b) < 2e-3,
+                    "{label}: p_max {a:e} warm, {b:e} cold, approach {d:e} and {d_cold:e}"
+                );
             } else {
                 other_roots += 1;
                 let predicted = warm.predict(n).expect("prediction");

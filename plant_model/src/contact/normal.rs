@@ -671,6 +671,24 @@ impl StripSet {
     /// `c = p_ref`, `sum (p - c) dA / r` by the midpoint rule plus `c` times the exact integral
     /// of 1/r over each strip's rectangle, so the result varies smoothly with the patch.
     pub fn integrals(&self) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.integrals_avx2() };
+        }
+        self.integrals_on_lanes()
+    }
+
+    /// [`StripSet::integrals`] compiled for AVX2 (its element map four lanes wide); the same
+    /// operations in the same order, so the same results.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn integrals_avx2(&self) -> (f64, f64) {
+        self.integrals_on_lanes()
+    }
+
+    #[inline(always)]
+    fn integrals_on_lanes(&self) -> (f64, f64) {
         let mut i_n = 0.0;
         let mut i_d = 0.0;
         let dy = self.dy;
@@ -1292,6 +1310,41 @@ pub(crate) mod tests {
     /// far field of the load P (the strips' continuous semi-ellipses, `amp pi l^2 / 2` each):
     /// `P / r (1 + (2 b^2 - a^2) / (10 r^2))`, the quadrupole term -1.0e-3, within 2e-4
     /// (measured 1.0e-4: the next term, of order (a / r)^4).
+    /// The AVX2 build of [`StripSet::integrals`] (four lanes) gives the baseline build's
+    /// results to the bit: skewed, yawed-looking strips on both resolutions, the reference point
+    /// on a strip, on an edge and outside.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn integrals_on_avx2_equal_the_baseline_build() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 here: nothing to compare");
+            return;
+        }
+        for res in [Resolution::FULL, Resolution::REALTIME] {
+            let mut set = StripSet::EMPTY;
+            set.place(-4.0e-3, 5.0e-3, res);
+            for i in 0..set.n {
+                let t = (set.y[i] - 0.5e-3) / 4.5e-3;
+                let l = 6.0e-3 * (1.0 - t * t).max(0.0).sqrt();
+                set.x_lead[i] = l + 0.3e-3 * t;
+                set.x_trail[i] = -l + 0.1e-3 * t * t;
+                set.amp[i] = (1.0 + 0.2 * t) / 6.0e-3;
+            }
+            for (x, y, c) in [
+                (0.0, 0.0, 1.0),
+                (1.0e-3, -2.0e-3, 0.7),
+                (9.0e-3, 7.0e-3, 0.0),
+            ] {
+                set.x_ref = x;
+                set.y_ref = y;
+                set.p_ref = c;
+                // SAFETY: AVX2 is present (checked above).
+                let avx = unsafe { set.integrals_avx2() };
+                assert_eq!(avx, set.integrals_on_lanes(), "at ({x}, {y}), c {c}");
+            }
+        }
+    }
+
     #[test]
     fn influence_at_is_the_one_over_r_integral_of_the_patch() {
         let (a, b) = (6.0e-3, 4.0e-3);
