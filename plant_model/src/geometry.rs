@@ -1999,13 +1999,16 @@ impl SectionsTable {
             let o = node * stride + slot * per_slot + (wheel * self.arrays + array) * n;
             &self.data[o..o + n]
         };
-        let blend = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
-            let (a, b, c, d) = (
+        let corners = |array: usize| {
+            (
                 at(nodes[0], array),
                 at(nodes[1], array),
                 at(nodes[2], array),
                 at(nodes[3], array),
-            );
+            )
+        };
+        let blend = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
+            let (a, b, c, d) = corners(array);
             for k in 0..n {
                 dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
             }
@@ -2015,12 +2018,7 @@ impl SectionsTable {
         // inside the profile's end, which the yawed sections turn into interpenetration).
         let blend_surface = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
             blend(array, dst);
-            let (a, b, c, d) = (
-                at(nodes[0], array),
-                at(nodes[1], array),
-                at(nodes[2], array),
-                at(nodes[3], array),
-            );
+            let (a, b, c, d) = corners(array);
             for k in 0..n {
                 if a[k].max(b[k]).max(c[k]).max(d[k]) >= FAR {
                     dst[k] = FAR;
