@@ -1774,27 +1774,6 @@ mod tests {
         hi
     }
 
-    /// The penetration search of the EKP on the S1002 / UIC60 1:40 pair as the real-time plant
-    /// solves it (25 x 30 elements, the primary point's sections with the full window), on the rail
-    /// and on 1 m rollers, dy -1..5 mm, yaw 0 / 25 mrad, both wheels, 60 / 100 kN: against the
-    /// smallest root found by a fine march from half the returned penetration (steps of 1 %).
-    /// The EKP's force is not monotone in the penetration in these sections (its width case
-    /// switches), so a search with coarser steps can step over a narrow crossing. Counted as a
-    /// miss: a returned penetration above the fine march's root (one below it is a crossing the
-    /// fine march stepped over). Run at both force tolerances, [`FORCE_TOL`] (a miss: above the
-    /// root by more than 1e-4) and the real-time [`REALTIME_FORCE_TOL`] (by more than it).
-    /// Measured (208 cases, 25 x 20 elements, the march's start above the target at 0.85 or,
-    /// within 10 % of it, 0.95 of the prediction): no miss at either; 4.77 and 3.69 force
-    /// evaluations per solve (at 0.75 without the close start, 25 x 30: 5.46 and 4.48 when
-    /// written, 4.13 at the real-time tolerance after later changes; 25 x 50: 5.49 and 4.49).
-    /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
-    /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
-    /// instead of 8 % it took 5.05, but one case (1 m roller,
-    /// dy 0.5 mm, 25 mrad, 100 kN, and its mirror) came out 5 % above its smallest root: there
-    /// the force crosses N at 8.91e-5 m, peaks 2 % above it and falls back below N between
-    /// 9.1e-5 and 9.4e-5 m, a crossing 2.3 % of delta wide inside one 12 % step. (The earlier
-    /// search, from 0.85 of the power-law prediction at the Hertzian guess: 1 miss, 6.01
-    /// evaluations.) Bounds: the measured counts.
     /// The cases of the penetration searches' tests: the S1002 / UIC60 1:40 pair on the rail
     /// and on 1 m rollers, dy -1..5 mm in steps of 0.5 mm, yaw 0 / 25 mrad, both wheels, the
     /// primary point's sections with the full window, each at 60 and 100 kN (208 cases).

@@ -220,7 +220,7 @@ impl Resolution {
 }
 
 /// Strips and elements per strip of the Hertzian ellipse of [`Discretisation::RealTime`]:
-/// 600 elements (its KP/EKP patches have 25 x 30, [`Discretisation::Full`] 50 x 50); FASTSIM's
+/// 600 elements (its KP/EKP patches have 25 x 20, [`Discretisation::Full`] 50 x 50); FASTSIM's
 /// forces on it within 1 % of mu N of those on 50 x 50 and its small-creepage forces within
 /// 0.2 % of Kalker's linear theory (test `hertz::tests::realtime_grid_fastsim_error`).
 pub const REALTIME_HERTZ_GRID: (usize, usize) = (20, 30);

@@ -84,7 +84,7 @@
 //!   [`SectionsTable`] precomputed at the geometry table's nodes, its interpolation error stated
 //!   in `geometry`'s test `sections_table_interpolation_error_off_nodes`; the normal problem of
 //!   the rig file's model in the [`Discretisation`] of the plant options, by default
-//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 30 elements, the normal force to
+//!   [`Discretisation::RealTime`]: KP/EKP on 25 strips of 20 elements, the normal force to
 //!   1e-3 in the search for the approach, its error against 50 x 50 stated in
 //!   `contact::normal`'s test `realtime_discretisation_error_against_50x50`;
 //!   Hertz's ellipse handed to FASTSIM on 20 strips of 30 elements, FASTSIM's error against
@@ -1016,7 +1016,7 @@ pub struct CoreOptions {
     /// Normal model; `None`: the rig file's.
     pub normal_model: Option<NormalModel>,
     /// Patch discretisation in the contact core (default [`Discretisation::RealTime`]: KP/EKP
-    /// on 25 x 30 elements, its error against 50 x 50 stated in `contact::normal`'s test
+    /// on 25 x 20 elements, its error against 50 x 50 stated in `contact::normal`'s test
     /// `realtime_discretisation_error_against_50x50`; the Hertzian ellipse on 20 x 30
     /// elements, `contact::hertz`'s test `realtime_grid_fastsim_error`).
     pub discretisation: Discretisation,
