@@ -319,7 +319,7 @@ fn sweep_dispatch<const FIELD: bool>(
     field: Option<&mut TractionField>,
 ) -> [[f64; LANES]; 6] {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::isa::has_avx2() {
         // SAFETY: the processor has AVX2 (checked just above).
         return unsafe { sweep_avx2::<FIELD>(patch, rows, k, field) };
     }
@@ -484,7 +484,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn sweep_on_avx2_equals_the_baseline_build() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if !crate::isa::has_avx2() {
             eprintln!("no AVX2 here: nothing to compare");
             return;
         }

@@ -2013,14 +2013,20 @@ impl SectionsTable {
                 dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
             }
         };
-        // A surface sample is defined only where it is at every node of the cell: a blend of
-        // [`FAR`] with a real height is neither (a cliff of a fraction of a metre one sample
-        // inside the profile's end, which the yawed sections turn into interpenetration).
+        // A surface sample is defined only where it is at every node of the cell that weighs
+        // in: a blend of [`FAR`] with a real height is neither (a cliff of a fraction of a
+        // metre one sample inside the profile's end, which the yawed sections turn into
+        // interpenetration). On a node the node's own sections come back.
         let blend_surface = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
             blend(array, dst);
             let (a, b, c, d) = corners(array);
+            let far = |x: f64, wi: f64| if wi > 0.0 { x } else { 0.0 };
             for k in 0..n {
-                if a[k].max(b[k]).max(c[k]).max(d[k]) >= FAR {
+                let top = far(a[k], w[0])
+                    .max(far(b[k], w[1]))
+                    .max(far(c[k], w[2]))
+                    .max(far(d[k], w[3]));
+                if top >= FAR {
                     dst[k] = FAR;
                 }
             }

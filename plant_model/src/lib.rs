@@ -8,6 +8,7 @@ pub mod actuator;
 pub mod contact;
 pub mod fastsim;
 pub mod geometry;
+pub mod isa;
 pub mod kalker;
 pub mod kinematics;
 pub mod plant;

@@ -1838,8 +1838,9 @@ mod tests {
     /// within 10 % of it, 0.95 of the prediction): no miss at either; 4.77 and 3.69 force
     /// evaluations per solve (at 0.75 without the close start, 25 x 30: 5.46 and 4.48 when
     /// written, 4.13 at the real-time tolerance after later changes; 25 x 50: 5.49 and 4.49).
-    /// (The first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8
-    /// of the prediction instead of 0.7: one miss each.) At 1e-5 with a march step of 12 %
+    /// (When written, with the start above at 0.7 of the prediction and an earlier EKP: the
+    /// first point at 0.95-0.98 of the guess instead of 0.9, or the start above at 0.8, one miss
+    /// each; 0.92 of the guess misses none now, 0.94 two.) At 1e-5 with a march step of 12 %
     /// instead of 8 % it took 5.05, but one case (1 m roller,
     /// dy 0.5 mm, 25 mrad, 100 kN, and its mirror) came out 5 % above its smallest root: there
     /// the force crosses N at 8.91e-5 m, peaks 2 % above it and falls back below N between
@@ -1899,7 +1900,8 @@ mod tests {
     ///
     /// Measured when written: 2.45 force evaluations per solve against the cold search's 4.48
     /// (bound: the measured count; 2.14 against 4.13 since the march's start above the target
-    /// at 0.75 of the prediction, with 2 cases on another root); 5 of the 208 cases continue
+    /// at 0.75 of the prediction, with 2 cases on another root; 2.14 against 3.69 with the
+    /// start at 0.85 / 0.95 on 25 x 20 elements); 5 of the 208 cases continue
     /// another root than the cold search's
     /// smallest, all at 25 mrad or dy 5 mm: 1.4-8.6 % deeper on four, and 28 % on the 1 m
     /// roller at dy 5 mm, 100 kN, right wheel (1.306e-4 against 1.024e-4 m), where the force

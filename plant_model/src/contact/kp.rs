@@ -134,8 +134,9 @@ impl Sections {
         }
         Sections {
             f: Curve::new(&s.y0, v),
-            r_wheel: Curve::new(&s.y0, s.r_wheel),
-            r_roller: Curve::new(&s.y0, s.r_roller),
+            // radii are read by linear interpolation only (`radius_at`)
+            r_wheel: Curve::linear_only(&s.y0, s.r_wheel),
+            r_roller: Curve::linear_only(&s.y0, s.r_roller),
             rail: matches!(s.surface, Surface::Rail),
         }
     }

@@ -554,14 +554,12 @@ fn derivatives(
         d1[k] = (s0 * h1 + s1 * h0) / (h0 + h1);
         d2[k] = 2.0 * (s1 - s0) / (h0 + h1);
     }
-    d1[0] = (v[1] - v[0]) / (y[1] - y[0]);
-    d1[n - 1] = (v[n - 1] - v[n - 2]) / (y[n - 1] - y[n - 2]);
-    d2[0] = d2[1];
-    d2[n - 1] = d2[n - 2];
     // At a profile's end (a neighbour at the geometry's far sentinel) the central difference
     // would take the cliff to the sentinel for a slope, and the cubic on the last defined
     // interval would overshoot by a fraction of that cliff (centimetres below the surface): the
-    // slope and second derivative there come from the defined side, as at the array's ends.
+    // slope there is the one-sided difference on the defined side (first order) and the second
+    // derivative the defined neighbour's, as at the array's ends; a sample with no defined
+    // neighbour gets neither.
     let end = |k: usize| v[k] >= PROFILE_END;
     for k in 1..n - 1 {
         if end(k) {
@@ -591,6 +589,20 @@ fn derivatives(
             (false, false) => {}
         }
     }
+    // the array's ends, after the interior (their second derivatives are the neighbours')
+    let (a, b) = (0, n - 1);
+    d1[a] = if end(a + 1) {
+        0.0
+    } else {
+        (v[a + 1] - v[a]) / (y[a + 1] - y[a])
+    };
+    d1[b] = if end(b - 1) {
+        0.0
+    } else {
+        (v[b] - v[b - 1]) / (y[b] - y[b - 1])
+    };
+    d2[a] = if end(a + 1) { 0.0 } else { d2[a + 1] };
+    d2[b] = if end(b - 1) { 0.0 } else { d2[b - 1] };
 }
 
 /// Section samples at or above this height lie beyond a profile (the geometry's far sentinel,
@@ -672,7 +684,7 @@ impl StripSet {
     /// of 1/r over each strip's rectangle, so the result varies smoothly with the patch.
     pub fn integrals(&self) -> (f64, f64) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::isa::has_avx2() {
             // SAFETY: the processor has AVX2 (checked just above).
             return unsafe { self.integrals_avx2() };
         }
@@ -1100,7 +1112,7 @@ where
 /// within reach of it (no more than 1/[`START`] below the power-law (N ~ delta^{3/2}) prediction
 /// of the root); otherwise it starts at [`START`] times that prediction, or, where the force at
 /// the first point already reaches the target, at [`START_CLOSE`] times it when that force is
-/// within [`CLOSE_ABOVE`] of the target and at [`START_ABOVE`] times it when more (halving
+/// below [`CLOSE_ABOVE`] times the target and at [`START_ABOVE`] times it when more (halving
 /// while the force still reaches it). It marches up with steps of at most [`STEP`], each aimed at the
 /// root by the power law fitted through the last two points below the target (exponent 3/2
 /// until there are two), until the force reaches the target; the first crossing is then refined
@@ -1252,15 +1264,15 @@ where
 const FIRST: f64 = 0.9;
 /// Lowest start of the march of [`find_penetration`], as a fraction of the predicted root.
 const START: f64 = 0.85;
-/// Start of the march of [`find_penetration`] where the force at the first point exceeds the
-/// target by [`CLOSE_ABOVE`] or more (the guess too deep: the sections are far from Hertzian,
+/// Start of the march of [`find_penetration`] where the force at the first point is
+/// [`CLOSE_ABOVE`] times the target or more (the guess too deep: the sections are far from Hertzian,
 /// or a second patch shares the load), as a fraction of the predicted root.
 ///
 /// History: 0.7, then 0.75 (4.32 -> 4.13 evaluations per real-time solve on the 208 cases of
 /// `find_penetration_finds_the_smallest_root_on_s1002_uic60`), now 0.85 with [`START_CLOSE`]:
 /// 3.69, no root missed there at 0.75, 0.8, 0.85 or 0.9. On the 98 892 points of the shipped
 /// rig's roller and rail tables (dy -8.5..8.5 mm, yaw -50..50 mrad, 40 / 80 / 120 kN, both
-/// wheels; 25 x 30 elements) 0.85 with [`START_CLOSE`] returns 0.75's root within 1e-3 at all
+/// wheels; measured on 25 x 30 elements) 0.85 with [`START_CLOSE`] returns 0.75's root within 1e-3 at all
 /// but 92: 60 deeper roots (by up to 10 %), 32 shallower ones (where 0.75 had missed the
 /// smallest), all where the force has more than one root. The benchmark's dy 5 mm / 25 mrad
 /// right wheel (a second patch: 1.35 times the load at the first point) takes 4 evaluations
@@ -1269,8 +1281,8 @@ const START_ABOVE: f64 = 0.85;
 /// Force at the first point of [`find_penetration`], as a multiple of the target, below which
 /// the march starts at [`START_CLOSE`] instead of [`START_ABOVE`].
 const CLOSE_ABOVE: f64 = 1.1;
-/// Start of the march of [`find_penetration`] where the force at the first point exceeds the
-/// target by less than [`CLOSE_ABOVE`] (the guess a little too deep, as the Hertzian one is on
+/// Start of the march of [`find_penetration`] where the force at the first point reaches the
+/// target but not [`CLOSE_ABOVE`] times it (the guess a little too deep, as the Hertzian one is on
 /// the centred S1002 / UIC60 tread), as a fraction of the predicted root: the root lies just
 /// below the first point, so the march starts one step below it (the benchmark's dy 0 case:
 /// 4 evaluations per wheel instead of 7).
@@ -1316,7 +1328,7 @@ pub(crate) mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn integrals_on_avx2_equal_the_baseline_build() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if !crate::isa::has_avx2() {
             eprintln!("no AVX2 here: nothing to compare");
             return;
         }
@@ -1472,10 +1484,12 @@ pub(crate) mod tests {
     }
 
     /// Where a section ends (samples at the geometry's far sentinel beside a parabola, on
-    /// either side), the curve on the defined samples is the parabola's: its slopes and second
-    /// derivative from the defined side, exact for a parabola, and no overshoot on the last
+    /// either side), the curve on the defined samples keeps to the parabola: the second
+    /// derivative from the defined side (exact for a parabola), the slope by a one-sided
+    /// difference (first order: within h f'' / 2 at the end sample), and no overshoot on the last
     /// interval (the central difference across the cliff to the sentinel dug a trench 40 mm deep
-    /// into this parabola).
+    /// into this parabola). Down to one or two defined samples at an array's end, neither the
+    /// slope nor the second derivative reads the cliff.
     #[test]
     fn curve_at_a_profile_end_keeps_to_the_defined_side() {
         const N: usize = SECTION_SAMPLES;
@@ -1504,12 +1518,46 @@ pub(crate) mod tests {
                         parabola(t)
                     );
                     assert!(
-                        (der - 4.0 * (t - 0.004)).abs() <= 4.0 * h + 1e-12,
+                        (der - 4.0 * (t - 0.004)).abs() <= 2.2 * h + 1e-12,
                         "{der:e}"
                     );
                 }
                 assert!((c.second(y[k]) - 4.0).abs() < 1e-6, "{}", c.second(y[k]));
             }
+        }
+        // one or two defined samples at either end of the array
+        for (first, last) in [(0, 0), (0, 1), (N - 1, N - 1), (N - 2, N - 1)] {
+            let v: [f64; N] = std::array::from_fn(|k| {
+                if (first..=last).contains(&k) {
+                    parabola(y[k])
+                } else {
+                    crate::geometry::FAR
+                }
+            });
+            let c = Curve::new(&y, v);
+            let (lo, hi) = (v[first].min(v[last]), v[first].max(v[last]));
+            // beyond the array (the end cubic extended linearly) and across the defined samples
+            for t in [
+                y[first] - h,
+                y[first],
+                0.5 * (y[first] + y[last]),
+                y[last] + h,
+            ] {
+                if !(t <= y[0] || t >= y[N - 1]) && first == last {
+                    continue;
+                }
+                if first != last && !(y[first]..=y[last]).contains(&t) {
+                    continue;
+                }
+                let (val, der) = c.eval(t);
+                assert!(
+                    val >= lo - 1e-12 && val <= hi + 1e-12,
+                    "samples {first}..={last}, t {t:e}: {val:e} outside [{lo:e}, {hi:e}]"
+                );
+                assert!(der.abs() < 1.0, "samples {first}..={last}: slope {der:e}");
+            }
+            assert_eq!(c.d2[first], 0.0, "samples {first}..={last}");
+            assert_eq!(c.d2[last], 0.0, "samples {first}..={last}");
         }
     }
 

@@ -1160,8 +1160,9 @@ impl ContactCore {
         model: NormalModel,
         mu: f64,
     ) -> Self {
-        // Parse the Kalker table now, not in the real-time step.
+        // Parse the Kalker table and ask the processor for AVX2 now, not in the real-time step.
         let _ = KalkerTable::get();
+        let _ = crate::isa::has_avx2();
         let sections = Box::new(LocalSections {
             y0: [0.0; crate::contact::SECTION_SAMPLES],
             z_wheel: [0.0; crate::contact::SECTION_SAMPLES],
