@@ -1496,15 +1496,18 @@ pub(crate) mod tests {
         let h = 0.05 / (N - 1) as f64;
         let y: [f64; N] = std::array::from_fn(|k| -0.025 + h * k as f64);
         let parabola = |t: f64| 2.0 * (t - 0.004) * (t - 0.004);
-        for (first, last) in [(20, N - 1), (0, N - 21), (20, N - 21)] {
-            let v: [f64; N] = std::array::from_fn(|k| {
+        // the parabola on samples first..=last, the far sentinel elsewhere
+        let section = |first: usize, last: usize| -> [f64; N] {
+            std::array::from_fn(|k| {
                 if (first..=last).contains(&k) {
                     parabola(y[k])
                 } else {
                     crate::geometry::FAR
                 }
-            });
-            let c = Curve::new(&y, v);
+            })
+        };
+        for (first, last) in [(20, N - 1), (0, N - 21), (20, N - 21)] {
+            let c = Curve::new(&y, section(first, last));
             for k in first..last {
                 for s in [0.1, 0.25, 0.5, 0.75, 0.9] {
                     let t = y[k] + s * h;
@@ -1527,13 +1530,7 @@ pub(crate) mod tests {
         }
         // one or two defined samples at either end of the array
         for (first, last) in [(0, 0), (0, 1), (N - 1, N - 1), (N - 2, N - 1)] {
-            let v: [f64; N] = std::array::from_fn(|k| {
-                if (first..=last).contains(&k) {
-                    parabola(y[k])
-                } else {
-                    crate::geometry::FAR
-                }
-            });
+            let v = section(first, last);
             let c = Curve::new(&y, v);
             let (lo, hi) = (v[first].min(v[last]), v[first].max(v[last]));
             // beyond the array (the end cubic extended linearly) and across the defined samples
