@@ -64,10 +64,12 @@
 //! candidate's Hertz factor kappa ([`Candidate::hertz`], `N = E* kappa approach^(3/2)`) comes
 //! from the curvature sums of its sections; `rig::mechanics::load_split` divides the wheel
 //! load by elastic compatibility. The rigid height and roll stay those of the lowest point.
-//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`]
-//! ([`CANDIDATE_MIN_HALF_WIDTH`]): cut at half the distance to the next candidate, the conformal
-//! flange-root point has too narrow a window for Hertz's secant, and the normal problem of a
-//! candidate only distributes that candidate's own load over the patches it finds.
+//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`] (cut at half the
+//! distance to the next candidate, the conformal flange-root point has too narrow a window for
+//! Hertz's secant), with the lateral range where the wheel's section lies in the candidate's
+//! region ([`ContactGeometry::candidate_sections_at`]). A candidate's KP/EKP normal problem
+//! keeps to that range ([`keep_to_region`]): it distributes only the candidate's own share of
+//! the wheel's load, and the regions of a wheel's candidates do not overlap.
 //!
 //! Where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm, the flange
 //! root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the region's
@@ -90,9 +92,10 @@ use thiserror::Error;
 pub const TWO_POINT_GAP: f64 = 5e-5;
 /// Least distance along the wheel profile (m) between two contact points of one wheel.
 pub const MIN_POINT_SPACING: f64 = 2e-3;
-/// Least half width of a candidate's section window towards another candidate, m: the reach of
-/// Hertz's secant at a conformal point ([`crate::contact::hertz::SECANT_HALF_WIDTH`]) plus 1 mm.
-pub const CANDIDATE_MIN_HALF_WIDTH: f64 = 0.025;
+/// Gap (m) above the wheel's lowest point beyond which a candidate carries no load at any
+/// load the plants see (the approach of a 1 MN wheel load is about 0.45 mm), so a local
+/// minimum of its region that high gives way to a lower border of the region.
+pub const CANDIDATE_FAR_GAP: f64 = 1e-3;
 /// Candidate points per wheel (module doc, "Candidate points").
 pub const NCAND: usize = 3;
 /// Lateral displacements (m) of the zero-yaw sweep that finds where the rigid contact jumps
@@ -586,20 +589,38 @@ impl ContactGeometry {
         if best.g.is_finite() { Some(best) } else { None }
     }
 
-    /// All local minima over the wheel profile (refined), lowest first.
-    fn minima(&self, pose: &Pose, side: Side, surface: Surface, yawed: bool) -> Vec<Slice> {
+    /// The slices every [`SCAN_STEP`] over the wheel profile (`None` where no surface lies
+    /// below), with their profile positions. Walked out from the tape circle both ways, each
+    /// slice's Newton over theta starting from its neighbour's: theta follows the contact
+    /// from 0 at the tape circle. (From the flange's inner end the slices towards the flange
+    /// find no surface below at theta 0 on a yawed roller, and the scan's first slice there
+    /// stood for a minimum 0.1 mm above the flange's real lowest point at dy 6 mm, -40 mrad.)
+    fn scan(&self, pose: &Pose, side: Side, surface: Surface, yawed: bool) -> Vec<Option<Slice>> {
         let (lo, hi) = self.wheel.range();
         let n = ((hi - lo) / SCAN_STEP) as usize;
-        let mut scan: Vec<Option<Slice>> = Vec::with_capacity(n + 1);
-        let mut theta = 0.0;
-        for i in 0..=n {
-            let s = lo + (hi - lo) * i as f64 / n as f64;
-            let sl = self.slice(pose, side, surface, s, theta, yawed);
-            if let Some(x) = sl {
-                theta = x.theta;
+        let at = |i: usize| lo + (hi - lo) * i as f64 / n as f64;
+        let start = ((-lo / (hi - lo) * n as f64).round() as usize).min(n);
+        let mut scan: Vec<Option<Slice>> = vec![None; n + 1];
+        for dir in [-1isize, 1] {
+            let mut theta = scan[start].map_or(0.0, |x| x.theta);
+            let mut i = start as isize + if dir > 0 { 1 } else { 0 };
+            while i >= 0 && i as usize <= n {
+                let j = i as usize;
+                let sl = self.slice(pose, side, surface, at(j), theta, yawed);
+                if let Some(x) = sl {
+                    theta = x.theta;
+                }
+                scan[j] = sl;
+                i += dir;
             }
-            scan.push(sl);
         }
+        scan
+    }
+
+    /// All local minima over the wheel profile (refined), lowest first.
+    fn minima(&self, pose: &Pose, side: Side, surface: Surface, yawed: bool) -> Vec<Slice> {
+        let scan = self.scan(pose, side, surface, yawed);
+        let n = scan.len() - 1;
         let mut out = Vec::new();
         for i in 1..n {
             let Some(c) = scan[i] else {
@@ -624,8 +645,8 @@ impl ContactGeometry {
         out
     }
 
-    /// The lowest point of the separation over the wheel profile range [a, b] (scanned and
-    /// refined inside it).
+    /// The lowest point of the separation over the wheel profile range [a, b] (the slices of
+    /// [`ContactGeometry::scan`] inside it, refined).
     #[allow(clippy::too_many_arguments)]
     fn region_minimum(
         &self,
@@ -636,19 +657,12 @@ impl ContactGeometry {
         b: f64,
         yawed: bool,
     ) -> Option<Slice> {
-        let n = (((b - a) / SCAN_STEP) as usize).max(1);
-        let mut theta = 0.0;
-        let mut best: Option<Slice> = None;
-        for i in 0..=n {
-            let s = a + (b - a) * i as f64 / n as f64;
-            if let Some(x) = self.slice(pose, side, surface, s, theta, yawed) {
-                theta = x.theta;
-                if best.is_none_or(|bst| x.g < bst.g) {
-                    best = Some(x);
-                }
-            }
-        }
-        let c = best?;
+        let c = self
+            .scan(pose, side, surface, yawed)
+            .into_iter()
+            .flatten()
+            .filter(|x| x.s >= a && x.s <= b)
+            .min_by(|p, q| p.g.total_cmp(&q.g))?;
         let (lo, hi) = ((c.s - SCAN_STEP).max(a), (c.s + SCAN_STEP).min(b));
         match self.refine(pose, side, surface, lo, hi, c.theta, yawed) {
             Some(r) if r.g <= c.g => Some(r),
@@ -818,12 +832,36 @@ impl ContactGeometry {
             let a = if k + 1 == NCAND { lo } else { self.splits[k] };
             let inside = |m: &&Slice| m.s >= a && m.s <= b;
             // The lowest local minimum in the region (the contact itself when it lies there),
-            // else the region's lowest point (at its border).
+            // else the region's lowest point (at its border). A local minimum more than
+            // [`CANDIDATE_FAR_GAP`] above the wheel's lowest point carries no load; where the
+            // region's border is lower, the border is the region's lowest point: at dy 5.5 mm,
+            // -40 mrad on the roller the tread region's only minimum is by the wheel's outer
+            // chamfer, 29 mm above the roller, and its border by the flange root 0.12 mm.
             let m = if b - a < SCAN_STEP {
                 None
             } else {
                 match minima.iter().find(inside) {
-                    Some(m) => Some(*m),
+                    Some(m) if m.s == minima[0].s || m.g - minima[0].g <= CANDIDATE_FAR_GAP => {
+                        Some(*m)
+                    }
+                    Some(m) => {
+                        let mut low = *m;
+                        for border in [a, b] {
+                            // Newton over theta from the nearest known minimum's.
+                            let seed = minima
+                                .iter()
+                                .min_by(|p, q| {
+                                    (p.s - border).abs().total_cmp(&(q.s - border).abs())
+                                })
+                                .map_or(0.0, |n| n.theta);
+                            if let Some(x) = self.slice(pose, side, surface, border, seed, yawed)
+                                && x.g < low.g
+                            {
+                                low = x;
+                            }
+                        }
+                        Some(low)
+                    }
                     None => self.region_minimum(pose, side, surface, a, b, yawed),
                 }
             };
@@ -993,6 +1031,50 @@ impl ContactGeometry {
         psi: f64,
         surface: Surface,
     ) -> LocalSections {
+        self.sections_walk(side, p, others, min_half, y, roll, height, psi, surface)
+            .0
+    }
+
+    /// The sections of `side`'s candidate `k` at its point `p` (as the table gives it), on the
+    /// full window, and the lateral range `[lo, hi]` (m, in their `y0`) where the wheel's
+    /// section lies in candidate `k`'s region of the profile
+    /// ([`ContactGeometry::splits`]; module doc, "Candidate points"): a candidate's own
+    /// normal problem keeps to it ([`keep_to_region`]). Allocation-free.
+    #[allow(clippy::too_many_arguments)]
+    pub fn candidate_sections_at(
+        &self,
+        side: Side,
+        p: &ContactPoint,
+        k: usize,
+        y: f64,
+        roll: f64,
+        height: f64,
+        psi: f64,
+        surface: Surface,
+    ) -> (LocalSections, [f64; 2]) {
+        let (sec, s_of) = self.sections_walk(side, p, &[], 0.0, y, roll, height, psi, surface);
+        let (lo, hi) = self.wheel.range();
+        let b = if k == 0 { hi } else { self.splits[k - 1] };
+        let a = if k + 1 == NCAND { lo } else { self.splits[k] };
+        let limits = region_border(&sec.y0, &s_of, a, b);
+        (sec, limits)
+    }
+
+    /// [`ContactGeometry::sections_cut`] and the wheel profile position S of each sample (NaN
+    /// where the wheel's section is not defined).
+    #[allow(clippy::too_many_arguments)]
+    fn sections_walk(
+        &self,
+        side: Side,
+        p: &ContactPoint,
+        others: &[Option<&ContactPoint>],
+        min_half: f64,
+        y: f64,
+        roll: f64,
+        height: f64,
+        psi: f64,
+        surface: Surface,
+    ) -> (LocalSections, [f64; SECTION_SAMPLES]) {
         let sigma = side.sigma();
         let (sf, cf) = roll.sin_cos();
         let r0 = self.setup.wheel_radius;
@@ -1048,6 +1130,7 @@ impl ContactGeometry {
                 w_plus * (k - mid) as f64 / (SECTION_SAMPLES - 1 - mid) as f64
             };
         }
+        let mut s_of = [f64::NAN; SECTION_SAMPLES];
         // Walk outwards from the centre in both directions, warm-starting Newton.
         for dir in [-1i32, 1] {
             let (mut sw, mut ur) = (p.wheel_lateral, p.rail_lateral);
@@ -1065,6 +1148,7 @@ impl ContactGeometry {
                             // plane; only the sum with the rail is >= 0 (conformal contact).
                             out.z_wheel[k as usize] = dn;
                             out.r_wheel[k as usize] = r0 + self.wheel.z(s);
+                            s_of[k as usize] = s;
                         }
                         None => wheel_ok = false,
                     }
@@ -1101,7 +1185,94 @@ impl ContactGeometry {
             out.r_wheel[k] /= cw;
             out.r_roller[k] /= cr;
         }
-        out
+        s_of[mid] = p.wheel_lateral;
+        (out, s_of)
+    }
+}
+
+/// The lateral range `[lo, hi]` (m, in `y0`) over which the wheel's section lies in the
+/// region `[a, b]` of the wheel profile (`s_of`: the profile position S of each sample, NaN
+/// where undefined), walking out from the centre sample (the point itself, always inside):
+/// each limit is the crossing of the region's border, linear between the samples about it;
+/// the section's defined end where it stays inside.
+fn region_border(
+    y0: &[f64; SECTION_SAMPLES],
+    s_of: &[f64; SECTION_SAMPLES],
+    a: f64,
+    b: f64,
+) -> [f64; 2] {
+    let mid = SECTION_SAMPLES / 2;
+    let limit = |dir: isize| -> f64 {
+        let mut last = mid;
+        let mut k = mid as isize + dir;
+        while k >= 0 && (k as usize) < SECTION_SAMPLES {
+            let j = k as usize;
+            let s = s_of[j];
+            if s.is_nan() {
+                break;
+            }
+            if s < a || s > b {
+                let s0 = s_of[last];
+                let border = if s < a { a } else { b };
+                let t = if s == s0 {
+                    0.0
+                } else {
+                    ((border - s0) / (s - s0)).clamp(0.0, 1.0)
+                };
+                return y0[last] + t * (y0[j] - y0[last]);
+            }
+            last = j;
+            k += dir;
+        }
+        y0[last]
+    };
+    [limit(-1).min(0.0), limit(1).max(0.0)]
+}
+
+/// Keeps a candidate's sections to its own ground: the samples outside it become [`FAR`] (no
+/// surface, as at a profile's end). Walking out from the point (the centre sample) each way,
+/// its ground ends at the first of
+/// * the border of its region of the wheel profile, `region` (m, in `y0`, from
+///   [`ContactGeometry::candidate_sections_at`] or [`SectionsTable::lookup_candidate_into`]);
+/// * a ridge past which the separation falls below the point's own (0), at the ridge's highest
+///   sample: a lower basin, which carries load before the point does;
+/// * the end of the defined section.
+///
+/// A candidate's KP/EKP normal problem then distributes only its own share of the wheel's
+/// load, over its own ground. On the full window the tread candidate of a wheel near flange
+/// contact also sees the flange, where the separation from its point is negative (the flange
+/// point is lower by the gap between them), so its force at zero approach already exceeds a
+/// small share (about 30 kN at dy -5.4 mm, -50 mrad) and no approach carries it.
+/// Allocation-free.
+pub fn keep_to_region(sections: &mut LocalSections, region: [f64; 2]) {
+    let mid = SECTION_SAMPLES / 2;
+    let sep = |j: usize| sections.z_wheel[j] + sections.z_rail[j];
+    let end = |dir: isize| -> usize {
+        let mut last = mid;
+        let mut ridge = (0.0, mid);
+        let mut k = mid as isize + dir;
+        while k >= 0 && (k as usize) < SECTION_SAMPLES {
+            let j = k as usize;
+            let y = sections.y0[j];
+            let f = sep(j);
+            if y < region[0] || y > region[1] || !(f < FAR) {
+                return last;
+            }
+            if f < 0.0 {
+                return ridge.1;
+            }
+            if f > ridge.0 {
+                ridge = (f, j);
+            }
+            last = j;
+            k += dir;
+        }
+        last
+    };
+    let (lo, hi) = (end(-1), end(1));
+    for j in (0..lo).chain(hi + 1..SECTION_SAMPLES) {
+        sections.z_wheel[j] = FAR;
+        sections.z_rail[j] = FAR;
     }
 }
 
@@ -1305,38 +1476,13 @@ fn unpack<const N: usize>(v: &[f64; N], rail: bool) -> TableEntry {
 /// Reference load of the Hertz factors, N (the factor does not depend on it).
 const HERTZ_REFERENCE_LOAD: f64 = 1.0e5;
 
-/// The other candidates of a wheel that cut candidate `k`'s sections (at half the distance):
-/// those in use (gap below [`FAR`]) more than [`MIN_POINT_SPACING`] away on the profile.
-pub fn cutting_candidates(c: &[ContactPoint; NCAND], k: usize) -> [Option<&ContactPoint>; NCAND] {
-    let mut out = [None; NCAND];
-    if c[k].gap >= FAR {
-        return out;
-    }
-    for (j, o) in c.iter().enumerate() {
-        if j != k && o.gap < FAR && (o.wheel_lateral - c[k].wheel_lateral).abs() > MIN_POINT_SPACING
-        {
-            out[j] = Some(o);
-        }
-    }
-    out
-}
-
 impl ContactGeometry {
-    /// Sections of candidate `k` of `side` at the rigid contact `c` (cut towards the other
-    /// candidates in use).
+    /// Sections of candidate `k` of `side` at the rigid contact `c` (the full window, as
+    /// [`ContactGeometry::candidate_sections_at`]).
     pub fn candidate_sections(&self, c: &WheelsetContact, side: Side, k: usize) -> LocalSections {
         let cands = &c.wheel(side).candidates;
-        self.sections_cut(
-            side,
-            &cands[k],
-            &cutting_candidates(cands, k),
-            CANDIDATE_MIN_HALF_WIDTH,
-            c.y,
-            c.roll,
-            c.height,
-            c.psi,
-            c.surface,
-        )
+        self.candidate_sections_at(side, &cands[k], k, c.y, c.roll, c.height, c.psi, c.surface)
+            .0
     }
 
     /// Hertz factor kappa (m^(1/2)) of candidate `k` of `side`: `N = E* kappa approach^(3/2)`
@@ -1851,8 +1997,7 @@ pub struct SectionsTable {
     axis: LateralAxis,
     surface: Surface,
     y0: [f64; SECTION_SAMPLES],
-    /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller;
-    /// and y0 with candidates).
+    /// Arrays per node, slot and wheel: z_wheel, z_rail, r_wheel (and r_roller on a roller).
     arrays: usize,
     /// Points per wheel and node: 1 (the primary) or [`NCAND`] (the candidates).
     slots: usize,
@@ -1860,6 +2005,9 @@ pub struct SectionsTable {
     data: Vec<f64>,
     /// Contact angle of each node's point per slot and wheel (right, left), as in the table.
     contact_angle: Vec<[f64; 2]>,
+    /// With candidates: the lateral range of each node's candidate region per slot and wheel
+    /// (right, left), as [`ContactGeometry::candidate_sections_at`] gives it.
+    regions: Vec<[[f64; 2]; 2]>,
 }
 
 impl SectionsTable {
@@ -1869,19 +2017,24 @@ impl SectionsTable {
         Self::build_with(geometry, table, false)
     }
 
-    /// With `candidates`, the sections of the [`NCAND`] candidate points of each wheel (each
-    /// cut at half the distance to the others in use) instead
-    /// of the primary point's, for [`SectionsTable::lookup_candidate_into`].
+    /// With `candidates`, the sections of the [`NCAND`] candidate points of each wheel (on the
+    /// full window, with the lateral ranges of their regions) instead of the primary point's,
+    /// for [`SectionsTable::lookup_candidate_into`].
     pub fn build_with(geometry: &ContactGeometry, table: &GeometryTable, candidates: bool) -> Self {
         let grid = table.axis.grid;
         let ny = table.axis.len();
         let surface = table.surface;
         let rail = surface == Surface::Rail;
-        let arrays = if rail { 3 } else { 4 } + usize::from(candidates);
+        let arrays = if rail { 3 } else { 4 };
         let slots = if candidates { NCAND } else { 1 };
         let stride = 2 * slots * arrays * SECTION_SAMPLES;
         let mut data = Vec::with_capacity(table.nodes.len() * stride);
         let mut contact_angle = Vec::with_capacity(table.nodes.len() * slots);
+        let mut regions = Vec::with_capacity(if candidates {
+            table.nodes.len() * slots
+        } else {
+            0
+        });
         let mut y0 = [0.0; SECTION_SAMPLES];
         for (n, node) in table.nodes.iter().enumerate() {
             let (i, j) = (n % ny, n / ny);
@@ -1892,25 +2045,18 @@ impl SectionsTable {
             let point = |ws: &WheelScalars, gap: f64| ws.point(e.l, gap);
             for k in 0..slots {
                 let mut angles = [0.0; 2];
+                let mut limits = [[0.0; 2]; 2];
                 for (w, side) in [Side::Right, Side::Left].into_iter().enumerate() {
                     let (ws, cands) = match side {
                         Side::Right => (&e.right, &e.right_candidates),
                         Side::Left => (&e.left, &e.left_candidates),
                     };
                     let s = if candidates {
-                        let pts: [ContactPoint; NCAND] =
-                            std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
-                        geometry.sections_cut(
-                            side,
-                            &pts[k],
-                            &cutting_candidates(&pts, k),
-                            CANDIDATE_MIN_HALF_WIDTH,
-                            y,
-                            e.roll,
-                            e.height,
-                            psi,
-                            surface,
-                        )
+                        let p = point(&cands[k].scalars, cands[k].gap);
+                        let (s, l) = geometry
+                            .candidate_sections_at(side, &p, k, y, e.roll, e.height, psi, surface);
+                        limits[w] = l;
+                        s
                     } else {
                         geometry.sections_at(
                             side,
@@ -1930,13 +2076,12 @@ impl SectionsTable {
                     if !rail {
                         data.extend_from_slice(&s.r_roller);
                     }
-                    if candidates {
-                        // The window (cut towards the other point) varies from node to node.
-                        data.extend_from_slice(&s.y0);
-                    }
                     angles[w] = s.contact_angle;
                 }
                 contact_angle.push(angles);
+                if candidates {
+                    regions.push(limits);
+                }
             }
         }
         SectionsTable {
@@ -1947,6 +2092,7 @@ impl SectionsTable {
             slots,
             data,
             contact_angle,
+            regions,
         }
     }
 
@@ -1962,6 +2108,7 @@ impl SectionsTable {
     pub fn memory_bytes(&self) -> usize {
         self.data.capacity() * std::mem::size_of::<f64>()
             + self.contact_angle.capacity() * std::mem::size_of::<[f64; 2]>()
+            + self.regions.capacity() * std::mem::size_of::<[[f64; 2]; 2]>()
     }
 
     /// The sections of `side`'s primary point at (y, psi), blended from the four nodes around
@@ -1972,8 +2119,10 @@ impl SectionsTable {
     }
 
     /// The sections of candidate `k` (0 the tread, towards the flange) of `side` at (y, psi) on a
-    /// table built with candidates (on a table of primary points: the primary's). Blended from
-    /// the four nodes around it, their windows (y0) too. Allocation-free.
+    /// table built with candidates (on a table of primary points: the primary's), blended from
+    /// the four nodes around it, and the lateral range of the candidate's region of the wheel
+    /// profile ([`keep_to_region`]), blended likewise (the whole line on a table of primary
+    /// points). Allocation-free.
     pub fn lookup_candidate_into(
         &self,
         side: Side,
@@ -1981,8 +2130,23 @@ impl SectionsTable {
         y: f64,
         psi: f64,
         out: &mut LocalSections,
-    ) {
-        self.lookup_slot_into(side, k.min(self.slots - 1), y, psi, out);
+    ) -> [f64; 2] {
+        let slot = k.min(self.slots - 1);
+        self.lookup_slot_into(side, slot, y, psi, out);
+        if self.regions.is_empty() {
+            return [f64::NEG_INFINITY, f64::INFINITY];
+        }
+        let (nodes, w, _) = cell(&self.axis, y, psi);
+        let wheel = match side {
+            Side::Right => 0,
+            Side::Left => 1,
+        };
+        let mut limits = [0.0; 2];
+        for (node, wi) in nodes.iter().zip(w) {
+            let r = self.regions[node * self.slots + slot][wheel];
+            limits = [limits[0] + wi * r[0], limits[1] + wi * r[1]];
+        }
+        [limits[0].min(0.0), limits[1].max(0.0)]
     }
 
     fn lookup_slot_into(&self, side: Side, slot: usize, y: f64, psi: f64, out: &mut LocalSections) {
@@ -2032,11 +2196,7 @@ impl SectionsTable {
             }
         };
         let roller = self.surface != Surface::Rail;
-        if self.slots > 1 {
-            blend(self.arrays - 1, &mut out.y0);
-        } else {
-            out.y0 = self.y0;
-        }
+        out.y0 = self.y0;
         blend_surface(0, &mut out.z_wheel);
         blend_surface(1, &mut out.z_rail);
         blend(2, &mut out.r_wheel);
@@ -2406,6 +2566,64 @@ pub(crate) mod tests {
             "beta {} vs (3.31) {beta31}",
             q.beta
         );
+    }
+
+    /// Through the flange zone, with yaw, on the roller and the rail: no point of the wheel
+    /// lies below the lowest point the search finds (on a yawed roller a scan from the flange's
+    /// inner end missed the flange's lowest point by 0.1 mm at dy 6 mm, -40 mrad), and each
+    /// candidate in use is its region's lowest point (the region's lowest slice, an exhaustive
+    /// scan, `region_minimum`) or a local minimum within [`CANDIDATE_FAR_GAP`] of the wheel's
+    /// lowest point. The tread region's local minimum by the wheel's outer chamfer (29 mm above
+    /// the roller at dy 5.5 mm, -40 mrad) is neither.
+    #[test]
+    fn candidates_are_their_regions_lowest_points() {
+        let g = geometry();
+        let (lo, hi) = g.wheel.range();
+        let mut checked = 0;
+        for surface in [Surface::Roller { radius: 1.0 }, Surface::Rail] {
+            for i in 0..=16 {
+                let y = -(4.8e-3 + 0.1e-3 * i as f64);
+                for psi in [-0.04, -0.02, 0.0, 0.03] {
+                    let c = g
+                        .solve(y, psi, Roll::Equilibrium, surface)
+                        .expect("contact");
+                    let pose = Pose::new(y, psi, c.roll);
+                    for side in [Side::Right, Side::Left] {
+                        let w = c.wheel(side);
+                        let lowest = g.minima(&pose, side, surface, psi != 0.0)[0].g;
+                        for k in 0..NCAND {
+                            let cand = &w.candidates[k];
+                            if cand.gap >= FAR {
+                                continue;
+                            }
+                            let b = if k == 0 { hi } else { g.splits[k - 1] };
+                            let a = if k + 1 == NCAND { lo } else { g.splits[k] };
+                            let region = g
+                                .region_minimum(&pose, side, surface, a, b, psi != 0.0)
+                                .expect("region's lowest point");
+                            let gap = cand.gap - w.primary().gap;
+                            assert!(
+                                region.g - lowest >= -1e-7,
+                                "{surface:?}, y {:.1} mm, psi {psi}, {side:?} candidate {k}: \
+                                 the region's lowest point {:.4} mm below the wheel's",
+                                y * 1e3,
+                                (lowest - region.g) * 1e3
+                            );
+                            assert!(
+                                gap <= (region.g - lowest + 1e-6).max(CANDIDATE_FAR_GAP),
+                                "{surface:?}, y {:.1} mm, psi {psi}, {side:?} candidate {k}: \
+                                 gap {:.4} mm, the region's lowest point {:.4} mm",
+                                y * 1e3,
+                                gap * 1e3,
+                                (region.g - lowest) * 1e3
+                            );
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 200, "{checked}");
     }
 
     #[test]

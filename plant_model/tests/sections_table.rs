@@ -14,7 +14,7 @@ use rig_plant::LocalSections;
 use rig_plant::contact::case::ContactContext;
 use rig_plant::contact::normal::{Discretisation, solve_normal_with};
 use rig_plant::contact::{MAX_PATCHES, NormalModel, Patch, Surface};
-use rig_plant::geometry::{GeometryTable, SectionsTable, Side, TableGrid};
+use rig_plant::geometry::{GeometryTable, SectionsTable, Side, TableGrid, keep_to_region};
 
 fn scan(surface: fn(&ContactContext) -> Surface) {
     let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
@@ -78,4 +78,83 @@ fn realtime_ekp_carries_the_load_everywhere_on_the_roller_table() {
 #[test]
 fn realtime_ekp_carries_the_load_everywhere_on_the_rail_table() {
     scan(|_| Surface::Rail);
+}
+
+/// Candidate tables (two-point contact): each candidate in use (gap below 0.2 mm) alone carries
+/// 5, 40 and 120 kN on its sections.
+fn scan_candidates(surface: fn(&ContactContext) -> Surface) {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let ctx = ContactContext::from_rig(&rig).expect("contact context");
+    let surface = surface(&ctx);
+    let table = GeometryTable::build(&ctx.geometry, surface, TableGrid::default()).expect("table");
+    let sections = SectionsTable::build_with(&ctx.geometry, &table, true);
+    let mut s: LocalSections = sections.lookup(Side::Right, 0.0, 0.0);
+    let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
+    let mut failures = Vec::new();
+    let mut total = 0;
+    for i in 0..=150 {
+        let y = -0.0082 + 0.0164 * i as f64 / 150.0;
+        for j in 0..=20 {
+            let psi = -0.0497 + 0.1 * j as f64 / 20.0;
+            let e = table.lookup(y, psi);
+            for side in [Side::Right, Side::Left] {
+                let cands = match side {
+                    Side::Right => &e.right_candidates,
+                    Side::Left => &e.left_candidates,
+                };
+                for (k, c) in cands.iter().enumerate() {
+                    if c.gap > 2e-4 {
+                        continue;
+                    }
+                    let region = sections.lookup_candidate_into(side, k, y, psi, &mut s);
+                    keep_to_region(&mut s, region);
+                    for n in [5.0e3, 40.0e3, 120.0e3] {
+                        total += 1;
+                        let what = format!(
+                            "{side:?} wheel, candidate {k} (gap {:.3} mm), y {:.3} mm, psi {:.1} mrad, {:.0} kN",
+                            c.gap * 1e3,
+                            y * 1e3,
+                            psi * 1e3,
+                            n * 1e-3
+                        );
+                        let np = match solve_normal_with(
+                            NormalModel::Ekp,
+                            &s,
+                            n,
+                            &ctx.material,
+                            Discretisation::RealTime,
+                            None,
+                            &mut buf,
+                        ) {
+                            Ok(np) => np,
+                            Err(e) => {
+                                failures.push(format!("{what}: {e}"));
+                                continue;
+                            }
+                        };
+                        let carried: f64 = buf[..np].iter().map(|p| p.normal_force).sum();
+                        if np == 0 || (carried / n - 1.0).abs() > 1e-9 {
+                            failures.push(format!("{what}: {np} patches carry {carried} N"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {total} candidate solves fail:\n{}",
+        failures.len(),
+        failures[..failures.len().min(20)].join("\n")
+    );
+}
+
+#[test]
+fn realtime_ekp_candidates_carry_their_load_on_the_roller_table() {
+    scan_candidates(|ctx| Surface::Roller { radius: ctx.s0 });
+}
+
+#[test]
+fn realtime_ekp_candidates_carry_their_load_on_the_rail_table() {
+    scan_candidates(|_| Surface::Rail);
 }

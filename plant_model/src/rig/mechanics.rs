@@ -108,8 +108,8 @@ use crate::contact::normal::{Discretisation, WarmStart, solve_normal_with};
 use crate::contact::{LocalSections, MAX_PATCHES, Material, NormalModel, Patch, Surface};
 use crate::fastsim::{FastsimError, FastsimParams, fastsim};
 use crate::geometry::{
-    CellAt, ContactGeometry, ContactPoint, GeometryTable, NCAND, SectionsTable, Side, TableEntry,
-    TableGrid, WheelScalars, cutting_candidates,
+    CellAt, ContactGeometry, GeometryTable, NCAND, SectionsTable, Side, TableEntry, TableGrid,
+    WheelScalars, keep_to_region,
 };
 use crate::kalker::{KalkerError, KalkerTable};
 use crate::kinematics::{
@@ -1132,9 +1132,9 @@ impl ContactCore {
     }
 
     /// As [`ContactCore::new`]; with `two_point` on the sections of the [`NCAND`] candidate
-    /// points of each wheel and their windows (for [`Mechanics::two_point`]; 38.6 kB per node
-    /// on rollers, 30.9 kB on rail, 130-140 MB for the default grid, and three times the
-    /// build time).
+    /// points of each wheel and the lateral ranges of their regions (for
+    /// [`Mechanics::two_point`]; 31.0 kB per node on rollers, 23.3 kB on rail: 112 MB on 1 m
+    /// rollers, 98 MB on rail for the default grid, and three times the build time).
     pub fn new_with(
         geometry: &ContactGeometry,
         table: &GeometryTable,
@@ -1275,7 +1275,9 @@ impl ContactCore {
     }
 
     /// The sections of `side`'s primary point (`candidate` None) or of a candidate into
-    /// `self.sections`.
+    /// `self.sections`; a candidate's kept to its region of the profile for KP and EKP
+    /// ([`keep_to_region`]; Hertz reads only the curvatures about the point, and its secant
+    /// needs the full window).
     fn fill_sections(
         &mut self,
         mech: &Mechanics,
@@ -1290,7 +1292,7 @@ impl ContactCore {
             Side::Right => &e.entry.right,
         };
         let point = |ws: &WheelScalars, gap: f64| ws.point(mech.p.b_tape + ws.wheel_lateral, gap);
-        match (&self.geometry, self.exact_sections, candidate) {
+        let region = match (&self.geometry, self.exact_sections, candidate) {
             (Some(geometry), true, None) => {
                 *self.sections = geometry.sections_at(
                     side,
@@ -1302,37 +1304,45 @@ impl ContactCore {
                     psi,
                     mech.table.surface(),
                 );
+                None
             }
             (Some(geometry), true, Some(k)) => {
-                // Every candidate of the wheel may cut this one's sections: all of them from
-                // the table (the right-hand side blends only those in use).
                 let full = mech.table.lookup(-y, psi);
-                let cands = match side {
-                    Side::Left => &full.left_candidates,
-                    Side::Right => &full.right_candidates,
+                let c = match side {
+                    Side::Left => &full.left_candidates[k],
+                    Side::Right => &full.right_candidates[k],
                 };
-                let pts: [ContactPoint; NCAND] =
-                    std::array::from_fn(|m| point(&cands[m].scalars, cands[m].gap));
-                *self.sections = geometry.sections_cut(
+                let (sections, region) = geometry.candidate_sections_at(
                     side,
-                    &pts[k],
-                    &cutting_candidates(&pts, k),
-                    crate::geometry::CANDIDATE_MIN_HALF_WIDTH,
+                    &point(&c.scalars, c.gap),
+                    k,
                     -y,
                     e.entry.roll,
                     e.entry.height,
                     psi,
                     mech.table.surface(),
                 );
+                *self.sections = sections;
+                Some(region)
             }
             // The table's lateral coordinate is -y (towards the right rail).
-            (_, _, None) => self
-                .sections_table
-                .lookup_into(side, -y, psi, &mut self.sections),
-            (_, _, Some(k)) => {
+            (_, _, None) => {
                 self.sections_table
-                    .lookup_candidate_into(side, k, -y, psi, &mut self.sections)
+                    .lookup_into(side, -y, psi, &mut self.sections);
+                None
             }
+            (_, _, Some(k)) => Some(self.sections_table.lookup_candidate_into(
+                side,
+                k,
+                -y,
+                psi,
+                &mut self.sections,
+            )),
+        };
+        if let Some(region) = region
+            && self.model != NormalModel::Hertz
+        {
+            keep_to_region(&mut self.sections, region);
         }
     }
 

@@ -711,6 +711,49 @@ mod tests {
     /// must all lie inside RK4's stability region, with the step 1.3x longer still stable
     /// (margin for states away from these); and the creep-rate estimate must bound the fastest
     /// real decay rate it stands for.
+    /// The EKP contact core of the two-point plant carries every candidate's share of the
+    /// wheel load through the flange root and the flange, with yaw: no evaluation fails
+    /// (`faults.contact`). Each candidate solves its normal problem on its own ground
+    /// (`geometry::keep_to_region`); on the full window the tread candidate near the flange
+    /// also saw the lower flange region and no approach carried its share.
+    #[test]
+    fn ekp_two_point_core_carries_the_candidates_through_the_flange() {
+        let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
+        let options = RigOptions {
+            core: CoreOptions {
+                contact_interval: 1,
+                ..coarse_options(NormalModel::Ekp).core
+            },
+            ..coarse_options(NormalModel::Ekp)
+        };
+        let base = RigPlant::with_options(&rig, options).expect("plant");
+        assert!(base.mech.two_point);
+        let cmd = Commands::default();
+        let mut evaluations = 0;
+        for (down_left, down_right) in [(40.0e3, 120.0e3), (120.0e3, 40.0e3)] {
+            for i in 0..=60 {
+                // both flanges: 4.0..7.0 mm towards either rail, every 0.1 mm
+                let y = if i <= 30 { 1.0 } else { -1.0 } * (4.0e-3 + 1.0e-4 * (i % 31) as f64);
+                for psi in [-0.04, -0.015, 0.0, 0.02, 0.045] {
+                    let mut p = base.clone();
+                    p.preload(down_left, down_right);
+                    p.set_speed(10.0);
+                    p.set_wheelset(y, psi);
+                    p.step(&cmd, 1e-3);
+                    evaluations += 1;
+                    assert_eq!(
+                        p.faults().contact,
+                        0,
+                        "y {:.1} mm, psi {:.0} mrad, loads {down_left} / {down_right} N",
+                        y * 1e3,
+                        psi * 1e3
+                    );
+                }
+            }
+        }
+        assert_eq!(evaluations, 2 * 61 * 5);
+    }
+
     #[test]
     fn substeps_keep_every_mode_inside_rk4_stability() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
