@@ -64,12 +64,13 @@
 //! candidate's Hertz factor kappa ([`Candidate::hertz`], `N = E* kappa approach^(3/2)`) comes
 //! from the curvature sums of its sections; `rig::mechanics::load_split` divides the wheel
 //! load by elastic compatibility. The rigid height and roll stay those of the lowest point.
-//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`] (cut at half the
-//! distance to the next candidate, the conformal flange-root point has too narrow a window for
-//! Hertz's secant), with the lateral range where the wheel's section lies in the candidate's
-//! region ([`ContactGeometry::candidate_sections_at`]). A candidate's KP/EKP normal problem
-//! keeps to that range ([`keep_to_region`]): it distributes only the candidate's own share of
-//! the wheel's load, and the regions of a wheel's candidates do not overlap.
+//! Each candidate's sections span the full window [`SECTION_HALF_WIDTH`], not cut at half the
+//! distance to the next candidate (the conformal flange-root point would have too narrow a
+//! window for Hertz's secant), and come with the lateral range where the wheel's section lies
+//! in the candidate's region ([`ContactGeometry::candidate_sections_at`]). A candidate's
+//! KP/EKP normal problem keeps to that range and to its own basin ([`keep_to_region`]): it
+//! distributes only the candidate's own share of the wheel's load, and the regions of a
+//! wheel's candidates do not overlap.
 //!
 //! Where a region's local minimum vanishes (a fold: the tread's at about 5.35 mm, the flange
 //! root's at 6.24 mm, with gaps of about 0.1 mm and 0 mm) its candidate moves to the region's
@@ -370,6 +371,15 @@ impl ContactGeometry {
     /// function of (y, psi) there.
     pub fn splits(&self) -> [f64; NCAND - 1] {
         self.splits
+    }
+
+    /// Candidate `k`'s region `(a, b)` of the wheel profile, S from `a` to `b` (m): between
+    /// its two [`ContactGeometry::splits`], or a split and the profile's end.
+    pub fn region(&self, k: usize) -> (f64, f64) {
+        let (lo, hi) = self.wheel.range();
+        let b = if k == 0 { hi } else { self.splits[k - 1] };
+        let a = if k + 1 == NCAND { lo } else { self.splits[k] };
+        (a, b)
     }
 
     fn find_splits(&self) -> Result<[f64; NCAND - 1], GeometryError> {
@@ -826,10 +836,8 @@ impl ContactGeometry {
     ) -> WheelContact {
         let first = self.point(pose, side, surface, &minima[0], height);
         let mut candidates = [first; NCAND];
-        let (lo, hi) = self.wheel.range();
         for k in 0..NCAND {
-            let b = if k == 0 { hi } else { self.splits[k - 1] };
-            let a = if k + 1 == NCAND { lo } else { self.splits[k] };
+            let (a, b) = self.region(k);
             let inside = |m: &&Slice| m.s >= a && m.s <= b;
             // The lowest local minimum in the region (the contact itself when it lies there),
             // else the region's lowest point (at its border). A local minimum more than
@@ -1053,9 +1061,7 @@ impl ContactGeometry {
         surface: Surface,
     ) -> (LocalSections, [f64; 2]) {
         let (sec, s_of) = self.sections_walk(side, p, &[], 0.0, y, roll, height, psi, surface);
-        let (lo, hi) = self.wheel.range();
-        let b = if k == 0 { hi } else { self.splits[k - 1] };
-        let a = if k + 1 == NCAND { lo } else { self.splits[k] };
+        let (a, b) = self.region(k);
         let limits = region_border(&sec.y0, &s_of, a, b);
         (sec, limits)
     }
@@ -1230,13 +1236,16 @@ fn region_border(
 }
 
 /// Keeps a candidate's sections to its own ground: the samples outside it become [`FAR`] (no
-/// surface, as at a profile's end). Walking out from the point (the centre sample) each way,
-/// its ground ends at the first of
-/// * the border of its region of the wheel profile, `region` (m, in `y0`, from
-///   [`ContactGeometry::candidate_sections_at`] or [`SectionsTable::lookup_candidate_into`]);
-/// * a ridge past which the separation falls below the point's own (0), at the ridge's highest
-///   sample: a lower basin, which carries load before the point does;
-/// * the end of the defined section.
+/// surface, as at a profile's end). Each way from the point (the centre sample) its ground
+/// runs to the border of its region of the wheel profile, `region` (m, in `y0`, from
+/// [`ContactGeometry::candidate_sections_at`] or [`SectionsTable::lookup_candidate_into`]), or
+/// to the end of the defined section (either surface at the solver's profile end), whichever
+/// comes first. Where the separation there is below the point's own (0), a lower basin runs on
+/// past that end: another candidate's, which carries load before this point does, and the
+/// ground ends instead at the highest separation between (the ridge; the point itself where
+/// the separation only falls). A lower dip that rises again inside the ground stays: the two
+/// crests of the centred tread on a yawed roller (a 2 um ridge, the far crest 7 um lower at
+/// -45 mrad) are one candidate's.
 ///
 /// A candidate's KP/EKP normal problem then distributes only its own share of the wheel's
 /// load, over its own ground. On the full window the tread candidate of a wheel near flange
@@ -1245,29 +1254,29 @@ fn region_border(
 /// small share (about 30 kN at dy -5.4 mm, -50 mrad) and no approach carries it.
 /// Allocation-free.
 pub fn keep_to_region(sections: &mut LocalSections, region: [f64; 2]) {
+    use crate::contact::normal::PROFILE_END;
     let mid = SECTION_SAMPLES / 2;
-    let sep = |j: usize| sections.z_wheel[j] + sections.z_rail[j];
     let end = |dir: isize| -> usize {
-        let mut last = mid;
-        let mut ridge = (0.0, mid);
+        let (mut last, mut ridge) = (mid, (0.0, mid));
         let mut k = mid as isize + dir;
         while k >= 0 && (k as usize) < SECTION_SAMPLES {
             let j = k as usize;
             let y = sections.y0[j];
-            let f = sep(j);
-            if y < region[0] || y > region[1] || !(f < FAR) {
-                return last;
+            let (zw, zr) = (sections.z_wheel[j], sections.z_rail[j]);
+            if !(y >= region[0] && y <= region[1] && zw < PROFILE_END && zr < PROFILE_END) {
+                break;
             }
-            if f < 0.0 {
-                return ridge.1;
-            }
-            if f > ridge.0 {
-                ridge = (f, j);
+            if zw + zr > ridge.0 {
+                ridge = (zw + zr, j);
             }
             last = j;
             k += dir;
         }
-        last
+        if sections.z_wheel[last] + sections.z_rail[last] < 0.0 {
+            ridge.1
+        } else {
+            last
+        }
     };
     let (lo, hi) = (end(-1), end(1));
     for j in (0..lo).chain(hi + 1..SECTION_SAMPLES) {
@@ -1988,8 +1997,16 @@ pub struct CellAt {
 /// [`GeometryTable::lookup`], on its nodes (the subdivided cells too). Where the primary point
 /// jumps between neighbouring nodes (the contact moves to another part of the profile: flange
 /// onset, the two crests of the centred conformal contact) the blend is a mixture of two
-/// different contacts and no interpolation holds, as for the table's scalars. Its error in smooth cells is stated in the test
-/// `sections_table_interpolation_error_off_nodes`.
+/// different contacts and no interpolation holds, as for the table's scalars. Its error in
+/// smooth cells is stated in the test `sections_table_interpolation_error_off_nodes`.
+///
+/// Built with candidates ([`SectionsTable::build_with`]) it holds instead the sections of the
+/// [`NCAND`] candidate points of each wheel, on the same window, and each node's lateral range
+/// of every candidate's region ([`ContactGeometry::candidate_sections_at`]), blended with the
+/// same weights. Where a candidate jumps between nodes (to its region's border at a fold) the
+/// blended range mixes the two as the sections do, and may reach into the neighbouring
+/// region; [`keep_to_region`]'s ridge rule still ends the candidate's ground before a lower
+/// basin there.
 ///
 /// The rolling-section radii of the rail (infinite) are not stored.
 #[derive(Debug, Clone)]
@@ -2568,13 +2585,14 @@ pub(crate) mod tests {
         );
     }
 
-    /// Through the flange zone, with yaw, on the roller and the rail: no point of the wheel
-    /// lies below the lowest point the search finds (on a yawed roller a scan from the flange's
-    /// inner end missed the flange's lowest point by 0.1 mm at dy 6 mm, -40 mrad), and each
-    /// candidate in use is its region's lowest point (the region's lowest slice, an exhaustive
-    /// scan, `region_minimum`) or a local minimum within [`CANDIDATE_FAR_GAP`] of the wheel's
-    /// lowest point. The tread region's local minimum by the wheel's outer chamfer (29 mm above
-    /// the roller at dy 5.5 mm, -40 mrad) is neither.
+    /// Through the flange zone, with yaw, on the roller and the rail, against an independent
+    /// search (every 0.25 mm of the wheel profile, Newton over theta from seven starts): no
+    /// point of the wheel lies below the lowest point the geometry finds (a scan from the
+    /// flange's inner end missed the flange's lowest point on a yawed roller by 0.1 mm at
+    /// dy 6 mm, -40 mrad, its slices finding no surface below at theta 0), and each candidate
+    /// in use is its region's lowest point or a local minimum within [`CANDIDATE_FAR_GAP`] of
+    /// the wheel's lowest point (the tread region's local minimum by the wheel's outer chamfer,
+    /// 29 mm above the roller at dy 5.5 mm, -40 mrad, is neither).
     #[test]
     fn candidates_are_their_regions_lowest_points() {
         let g = geometry();
@@ -2589,33 +2607,50 @@ pub(crate) mod tests {
                         .expect("contact");
                     let pose = Pose::new(y, psi, c.roll);
                     for side in [Side::Right, Side::Left] {
+                        // The reference: the lowest slice over [a, b].
+                        let lowest_in = |a: f64, b: f64| -> f64 {
+                            let n = ((hi - lo) / SCAN_STEP) as usize;
+                            let mut best = f64::INFINITY;
+                            for m in 0..=n {
+                                let s = lo + (hi - lo) * m as f64 / n as f64;
+                                if s < a || s > b {
+                                    continue;
+                                }
+                                for th in [-0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15] {
+                                    if let Some(x) =
+                                        g.slice(&pose, side, surface, s, th, psi != 0.0)
+                                    {
+                                        best = best.min(x.g);
+                                    }
+                                }
+                            }
+                            best
+                        };
                         let w = c.wheel(side);
-                        let lowest = g.minima(&pose, side, surface, psi != 0.0)[0].g;
+                        let found = g.minima(&pose, side, surface, psi != 0.0)[0].g;
+                        let lowest = lowest_in(lo, hi);
+                        assert!(
+                            found - lowest <= 1e-7,
+                            "{surface:?}, y {:.1} mm, psi {psi}, {side:?}: the wheel reaches \
+                             {:.4} mm below the lowest point found",
+                            y * 1e3,
+                            (found - lowest) * 1e3
+                        );
                         for k in 0..NCAND {
                             let cand = &w.candidates[k];
                             if cand.gap >= FAR {
                                 continue;
                             }
-                            let b = if k == 0 { hi } else { g.splits[k - 1] };
-                            let a = if k + 1 == NCAND { lo } else { g.splits[k] };
-                            let region = g
-                                .region_minimum(&pose, side, surface, a, b, psi != 0.0)
-                                .expect("region's lowest point");
+                            let (a, b) = g.region(k);
+                            let region = lowest_in(a, b) - found;
                             let gap = cand.gap - w.primary().gap;
                             assert!(
-                                region.g - lowest >= -1e-7,
-                                "{surface:?}, y {:.1} mm, psi {psi}, {side:?} candidate {k}: \
-                                 the region's lowest point {:.4} mm below the wheel's",
-                                y * 1e3,
-                                (lowest - region.g) * 1e3
-                            );
-                            assert!(
-                                gap <= (region.g - lowest + 1e-6).max(CANDIDATE_FAR_GAP),
+                                gap <= (region + 1e-6).max(CANDIDATE_FAR_GAP),
                                 "{surface:?}, y {:.1} mm, psi {psi}, {side:?} candidate {k}: \
                                  gap {:.4} mm, the region's lowest point {:.4} mm",
                                 y * 1e3,
                                 gap * 1e3,
-                                (region.g - lowest) * 1e3
+                                region * 1e3
                             );
                             checked += 1;
                         }

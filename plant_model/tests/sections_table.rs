@@ -158,3 +158,75 @@ fn realtime_ekp_candidates_carry_their_load_on_the_roller_table() {
 fn realtime_ekp_candidates_carry_their_load_on_the_rail_table() {
     scan_candidates(|_| Surface::Rail);
 }
+
+/// Away from another candidate's basin (the primary point of a wheel on its tread, dy within
+/// 3 mm, yaw to 45 mrad), keeping a candidate to its own ground changes nothing of its patch:
+/// area, peak pressure and approach at 80 kN as on the full window. (A yawed roller's
+/// zero-yaw section dips about 0.1 um below the point beside it; a ridge rule that took any
+/// fall below the point for another basin cut half of the patch away, 93 mm^2 to 42 mm^2.)
+fn own_ground_keeps_the_lone_patch(surface: fn(&ContactContext) -> Surface) {
+    let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("shipped rig");
+    let ctx = ContactContext::from_rig(&rig).expect("contact context");
+    let surface = surface(&ctx);
+    let table = GeometryTable::build(&ctx.geometry, surface, TableGrid::default()).expect("table");
+    let sections = SectionsTable::build_with(&ctx.geometry, &table, true);
+    let mut full: LocalSections = sections.lookup(Side::Right, 0.0, 0.0);
+    let mut own = full.clone();
+    let mut buf: [Patch; MAX_PATCHES] = std::array::from_fn(|_| Patch::empty());
+    let n = 80.0e3;
+    let mut solve = |s: &LocalSections| -> (f64, f64, f64) {
+        let k = solve_normal_with(
+            NormalModel::Ekp,
+            s,
+            n,
+            &ctx.material,
+            Discretisation::RealTime,
+            None,
+            &mut buf,
+        )
+        .expect("solve");
+        let area: f64 = buf[..k].iter().map(|p| p.area).sum();
+        let p_max = buf[..k].iter().map(|p| p.p_max).fold(0.0, f64::max);
+        (area, p_max, buf[0].penetration)
+    };
+    let mut checked = 0;
+    for i in 0..=24 {
+        let y = -0.003 + 0.006 * i as f64 / 24.0;
+        for psi in [-0.045, -0.025, -0.01, 0.0, 0.015, 0.03, 0.045] {
+            let e = table.lookup(y, psi);
+            for side in [Side::Right, Side::Left] {
+                let cands = match side {
+                    Side::Right => &e.right_candidates,
+                    Side::Left => &e.left_candidates,
+                };
+                if cands[0].gap > 1e-9 || cands[1..].iter().any(|c| c.gap < 5e-4) {
+                    continue;
+                }
+                let region = sections.lookup_candidate_into(side, 0, y, psi, &mut full);
+                own.clone_from(&full);
+                keep_to_region(&mut own, region);
+                let (a0, p0, d0) = solve(&full);
+                let (a1, p1, d1) = solve(&own);
+                let what = format!("{side:?}, y {:.2} mm, psi {:.0} mrad", y * 1e3, psi * 1e3);
+                assert!((a1 / a0 - 1.0).abs() < 1e-3, "{what}: area {a0} -> {a1}");
+                assert!((p1 / p0 - 1.0).abs() < 1e-3, "{what}: p_max {p0} -> {p1}");
+                assert!(
+                    (d1 / d0 - 1.0).abs() < 1e-3,
+                    "{what}: approach {d0} -> {d1}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn own_ground_keeps_the_lone_patch_on_the_roller_table() {
+    own_ground_keeps_the_lone_patch(|ctx| Surface::Roller { radius: ctx.s0 });
+}
+
+#[test]
+fn own_ground_keeps_the_lone_patch_on_the_rail_table() {
+    own_ground_keeps_the_lone_patch(|_| Surface::Rail);
+}

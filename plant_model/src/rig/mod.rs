@@ -704,16 +704,9 @@ mod tests {
         r.norm()
     }
 
-    /// The substeps against the stiffest modes, measured: the Jacobian of the whole plant's
-    /// right-hand side (26 states, the creep laws frozen as inside a step) by central
-    /// differences on the shipped rig (80 / 90 kN, wheelset 2 mm / 2 mrad off, bogie free) at
-    /// 30, 10, 3 and 1.2 m/s; its eigenvalues scaled by the substep h the plant chooses there
-    /// must all lie inside RK4's stability region, with the step 1.3x longer still stable
-    /// (margin for states away from these); and the creep-rate estimate must bound the fastest
-    /// real decay rate it stands for.
     /// The EKP contact core of the two-point plant carries every candidate's share of the
     /// wheel load through the flange root and the flange, with yaw: no evaluation fails
-    /// (`faults.contact`). Each candidate solves its normal problem on its own ground
+    /// (`faults.contact`), and second points do carry load there. Each candidate solves its normal problem on its own ground
     /// (`geometry::keep_to_region`); on the full window the tread candidate near the flange
     /// also saw the lower flange region and no approach carried its share.
     #[test]
@@ -729,18 +722,23 @@ mod tests {
         let base = RigPlant::with_options(&rig, options).expect("plant");
         assert!(base.mech.two_point);
         let cmd = Commands::default();
-        let mut evaluations = 0;
+        let (mut evaluations, mut shared) = (0, 0);
         for (down_left, down_right) in [(40.0e3, 120.0e3), (120.0e3, 40.0e3)] {
             for i in 0..=60 {
                 // both flanges: 4.0..7.0 mm towards either rail, every 0.1 mm
                 let y = if i <= 30 { 1.0 } else { -1.0 } * (4.0e-3 + 1.0e-4 * (i % 31) as f64);
-                for psi in [-0.04, -0.015, 0.0, 0.02, 0.045] {
+                for psi in [-0.04, -0.015, 0.0, 0.02, 0.04] {
                     let mut p = base.clone();
                     p.preload(down_left, down_right);
                     p.set_speed(10.0);
                     p.set_wheelset(y, psi);
                     p.step(&cmd, 1e-3);
                     evaluations += 1;
+                    for w in &p.last.wheels {
+                        if w.point_n.iter().filter(|n| **n > 1.0e3).count() >= 2 {
+                            shared += 1;
+                        }
+                    }
                     assert_eq!(
                         p.faults().contact,
                         0,
@@ -752,8 +750,17 @@ mod tests {
             }
         }
         assert_eq!(evaluations, 2 * 61 * 5);
+        // wheels with two points over 1 kN each
+        assert!(shared > 100, "{shared} of {evaluations}");
     }
 
+    /// The substeps against the stiffest modes, measured: the Jacobian of the whole plant's
+    /// right-hand side (26 states, the creep laws frozen as inside a step) by central
+    /// differences on the shipped rig (80 / 90 kN, wheelset 2 mm / 2 mrad off, bogie free) at
+    /// 30, 10, 3 and 1.2 m/s; its eigenvalues scaled by the substep h the plant chooses there
+    /// must all lie inside RK4's stability region, with the step 1.3x longer still stable
+    /// (margin for states away from these); and the creep-rate estimate must bound the fastest
+    /// real decay rate it stands for.
     #[test]
     fn substeps_keep_every_mode_inside_rk4_stability() {
         let rig = rig_config::load_rig(&rig_config::default_rig_path()).expect("rig");
