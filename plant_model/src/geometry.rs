@@ -1000,7 +1000,8 @@ impl ContactGeometry {
         psi: f64,
         surface: Surface,
     ) -> LocalSections {
-        self.sections_cut(side, p, &[other], 0.0, y, roll, height, psi, surface)
+        self.sections_walk(side, p, other, y, roll, height, psi, surface)
+            .0
     }
 
     /// [`ContactGeometry::sections_at`] of `side`'s primary point of a rigid contact `c` on
@@ -1024,25 +1025,6 @@ impl ContactGeometry {
         )
     }
 
-    /// As [`ContactGeometry::sections_at`], the window cut at half the distance to each of
-    /// `others` on its side, but not below `min_half` (m). Allocation-free.
-    #[allow(clippy::too_many_arguments)]
-    pub fn sections_cut(
-        &self,
-        side: Side,
-        p: &ContactPoint,
-        others: &[Option<&ContactPoint>],
-        min_half: f64,
-        y: f64,
-        roll: f64,
-        height: f64,
-        psi: f64,
-        surface: Surface,
-    ) -> LocalSections {
-        self.sections_walk(side, p, others, min_half, y, roll, height, psi, surface)
-            .0
-    }
-
     /// The sections of `side`'s candidate `k` at its point `p` (as the table gives it), on the
     /// full window, and the lateral range `[lo, hi]` (m, in their `y0`) where the wheel's
     /// section lies in candidate `k`'s region of the profile
@@ -1060,21 +1042,20 @@ impl ContactGeometry {
         psi: f64,
         surface: Surface,
     ) -> (LocalSections, [f64; 2]) {
-        let (sec, s_of) = self.sections_walk(side, p, &[], 0.0, y, roll, height, psi, surface);
+        let (sec, s_of) = self.sections_walk(side, p, None, y, roll, height, psi, surface);
         let (a, b) = self.region(k);
         let limits = region_border(&sec.y0, &s_of, a, b);
         (sec, limits)
     }
 
-    /// [`ContactGeometry::sections_cut`] and the wheel profile position S of each sample (NaN
+    /// [`ContactGeometry::sections_at`] and the wheel profile position S of each sample (NaN
     /// where the wheel's section is not defined).
     #[allow(clippy::too_many_arguments)]
     fn sections_walk(
         &self,
         side: Side,
         p: &ContactPoint,
-        others: &[Option<&ContactPoint>],
-        min_half: f64,
+        other: Option<&ContactPoint>,
         y: f64,
         roll: f64,
         height: f64,
@@ -1108,10 +1089,10 @@ impl ContactGeometry {
         let n = [slope / norm, 1.0 / norm];
         // Window.
         let (mut w_minus, mut w_plus) = (SECTION_HALF_WIDTH, SECTION_HALF_WIDTH);
-        for o in others.iter().flatten() {
+        if let Some(o) = other {
             let (oo, _) = wheel_pt(o.wheel_lateral);
             let d = [oo[0] - ow[0], oo[1] - ow[1]];
-            let half = (0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt()).max(min_half);
+            let half = 0.5 * (d[0] * d[0] + d[1] * d[1]).sqrt();
             if d[0] * t[0] + d[1] * t[1] > 0.0 {
                 w_plus = w_plus.min(half);
             } else {
