@@ -141,6 +141,19 @@ fn arc_height(r: f64, x0: f64) -> (f64, f64) {
     (r - s, x0 / s)
 }
 
+/// The quadratic model of a strip's rolling section, `(R_cw, z_r(0, y), slope, curv)`
+/// ([`Yawed::rolling_model`]).
+type Model = (f64, f64, f64, f64);
+
+/// Whether a curve's values that its cubic on interval k reads (k - 1 to k + 2) all lie on a
+/// profile (below the geometry's far sentinel).
+#[inline]
+fn window_defined(v: &[f64; SECTION_SAMPLES], k: usize) -> bool {
+    v[k.saturating_sub(1)..(k + 3).min(SECTION_SAMPLES)]
+        .iter()
+        .all(|&v| v < PROFILE_END)
+}
+
 impl Yawed {
     /// The yawed sections, `f_width` complete.
     pub(crate) fn new(s: &LocalSections) -> Self {
@@ -269,7 +282,7 @@ impl Yawed {
         let mut added = false;
         for k in 0..N {
             if need[k] && !self.filled[k] && !self.neglected[k] {
-                w[k] = self.sec.f.v[k] + self.strip_floor(self.sec.f.y[k]);
+                w[k] = self.sec.f.v[k] + self.dip_at(k);
                 self.filled[k] = true;
                 added = true;
             }
@@ -360,7 +373,7 @@ impl Yawed {
         for k in 0..N {
             self.filled[k] = need[k] && !neglected[k];
             if self.filled[k] {
-                w[k] += self.strip_floor(f.y[k]);
+                w[k] += self.dip_at(k);
             }
         }
         // f_width is sampled at f's y (a copy of f, or filled from it before)
@@ -374,8 +387,14 @@ impl Yawed {
     /// starts from): the wheel's rolling circle (3.4), the yawed rail profile's curvature and the
     /// roller's circle. Returns R_cw, `z_r(0, y)`, the slope and curv at x = 0.
     #[inline]
-    fn rolling_model(&self, y: f64) -> (f64, f64, f64, f64) {
-        let rcw = self.sec.r_wheel.linear(y);
+    #[cfg_attr(not(test), allow(dead_code))]
+    fn rolling_model(&self, y: f64) -> Model {
+        self.rolling_model_with(y, self.sec.r_wheel.linear(y))
+    }
+
+    /// [`Yawed::rolling_model`] with R_cw at y given.
+    #[inline]
+    fn rolling_model_with(&self, y: f64, rcw: f64) -> Model {
         let (r0, slope, second, rcr) = self.rail_centre(y);
         let mut curv = 0.5 / rcw + 0.5 * second * self.sin * self.sin;
         if rcr.is_finite() {
@@ -398,18 +417,47 @@ impl Yawed {
     /// in the region exactly where (3.10) has its two solutions, i.e. where
     /// `f(y) + strip_floor(y) < delta0`, not only where `f(y) < delta0`. Quadratic model, then
     /// Newton steps on the full sections for the stationary point.
+    ///
+    /// At any y; the solves fill f_width at the samples with [`Yawed::dip_at`], the same value.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) fn strip_floor(&self, y: f64) -> f64 {
-        let (rcw, r0, slope, curv) = self.rolling_model(y);
+        let f = &self.sec.f;
+        let f_defined =
+            y >= f.y[0] && y <= f.y[SECTION_SAMPLES - 1] && window_defined(&f.v, f.index(y));
+        self.floor_from(y, f_defined, self.rolling_model(y))
+    }
+
+    /// [`Yawed::strip_floor`] of the strip at the sample y_k (the same value): the samples'
+    /// interval is k itself, and f's test needs no search.
+    fn dip_at(&self, k: usize) -> f64 {
+        let f = &self.sec.f;
+        let y = f.y[k];
+        // Curve::index(y_k): k, clamped to the last interval
+        let i = k.min(SECTION_SAMPLES - 2);
+        if !window_defined(&f.v, i) {
+            return 0.0;
+        }
+        let rcw = self.sec.r_wheel.linear_at(i, y);
+        self.floor_from(y, true, self.rolling_model_with(y, rcw))
+    }
+
+    /// The dip of [`Yawed::strip_floor`] from the quadratic model `(R_cw, z_r(0, y), slope,
+    /// curv)` of [`Yawed::rolling_model`]: Newton steps on the full sections for the
+    /// stationary point, the floor there (0 where f is not `f_defined` at y, or the rail profile
+    /// not at the stationary point: beyond a profile's end, the geometry's far sentinel, there
+    /// is no surface to dip to).
+    #[inline]
+    fn floor_from(&self, y: f64, f_defined: bool, (rcw, r0, slope, curv): Model) -> f64 {
+        if !f_defined {
+            return 0.0;
+        }
         let xmax = 0.5 * rcw;
-        let phi = |x: f64| {
-            let xs = x.clamp(-xmax, xmax);
-            let w = (rcw * rcw - xs * xs).sqrt();
-            let (r, dr) = self.rail_rolling(xs, y);
-            (rcw - w + r - r0, xs / w + dr)
-        };
         let mut x = (-slope / (2.0 * curv)).clamp(-xmax, xmax);
         for _ in 0..4 {
-            let (_, d) = phi(x);
+            let xs = x.clamp(-xmax, xmax);
+            let w = (rcw * rcw - xs * xs).sqrt();
+            let (_, dr) = self.rail_rolling(xs, y);
+            let d = xs / w + dr;
             let step = d / (2.0 * curv);
             if !step.is_finite() {
                 break;
@@ -420,19 +468,19 @@ impl Yawed {
                 break;
             }
         }
-        // beyond a profile's end (the geometry's far sentinel) there is no surface to dip to
-        let defined = |c: &Curve, t: f64| {
-            let k = c.index(t);
-            t >= c.y[0]
-                && t <= c.y[SECTION_SAMPLES - 1]
-                && c.v[k.saturating_sub(1)..(k + 3).min(SECTION_SAMPLES)]
-                    .iter()
-                    .all(|&v| v < PROFILE_END)
-        };
-        if !(defined(&self.z_rail, x * self.sin + y * self.cos) && defined(&self.sec.f, y)) {
+        // x lies within +-xmax (or is NaN): rail_rolling's y0 at x, its interval for the test
+        // and the floor's evaluation
+        let z = &self.z_rail;
+        let y0 = x * self.sin + y * self.cos;
+        let k = z.index(y0);
+        if !(y0 >= z.y[0] && y0 <= z.y[SECTION_SAMPLES - 1] && window_defined(&z.v, k)) {
             return 0.0;
         }
-        phi(x).0.min(0.0)
+        let w = (rcw * rcw - x * x).sqrt();
+        let (zr, _) = z.eval_at(k, y0);
+        let (h, _) = arc_height(self.roller_radius_at(k, y0), x * self.cos - y * self.sin);
+        let r = zr + h;
+        (rcw - w + r - r0).min(0.0)
     }
 
     /// The left side of (3.10) on the strip at y, at x: `z_w(x) + z_r(x, y) - z_r(0, y)`, the
@@ -1525,6 +1573,41 @@ mod tests {
             }
         }
         assert!(worst <= 1.0, "difference {worst:e} of the rounding bound");
+    }
+
+    /// The dips at the samples ([`Yawed::dip_at`], what f_width is filled with) equal
+    /// [`Yawed::strip_floor`] there to the bit: S1002 on UIC60 rail and 1.0 m rollers, dy -1 to 5 mm, yaw 0 to 50 mrad either way,
+    /// both wheels, every sample (the profile's ends, where the far sentinel makes a dip 0,
+    /// included).
+    #[test]
+    fn dips_at_the_samples_equal_strip_floor() {
+        use crate::geometry::{Roll, Side};
+        let g = crate::geometry::tests::geometry();
+        let mut nonzero = 0usize;
+        for surface in [Surface::Rail, Surface::Roller { radius: 1.0 }] {
+            for dy in [-1e-3, 0.0, 2.5e-3, 5e-3] {
+                for psi in [0.0, 0.0003, 0.005, -0.025, 0.025, 0.05] {
+                    let c = g
+                        .solve(dy, psi, Roll::Equilibrium, surface)
+                        .expect("geometry");
+                    for side in [Side::Right, Side::Left] {
+                        let s = g.primary_sections(&c, side, surface);
+                        let y = Yawed::unfilled(&s);
+                        for k in 0..SECTION_SAMPLES {
+                            let a = y.dip_at(k);
+                            let b = y.strip_floor(y.sec.f.y[k]);
+                            assert_eq!(
+                                a.to_bits(),
+                                b.to_bits(),
+                                "{surface:?} dy {dy} psi {psi} {side:?} k {k}: {a:e} {b:e}"
+                            );
+                            nonzero += usize::from(a != 0.0);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(nonzero > 1000, "{nonzero}");
     }
 
     /// The yawed sections built up to a level give the complete ones' intervals, to the bit,
