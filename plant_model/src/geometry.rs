@@ -629,7 +629,24 @@ impl ContactGeometry {
 
     /// All local minima over the wheel profile (refined), lowest first.
     fn minima(&self, pose: &Pose, side: Side, surface: Surface, yawed: bool) -> Vec<Slice> {
-        let scan = self.scan(pose, side, surface, yawed);
+        self.minima_of(
+            &self.scan(pose, side, surface, yawed),
+            pose,
+            side,
+            surface,
+            yawed,
+        )
+    }
+
+    /// [`ContactGeometry::minima`] from the pose's `scan` ([`ContactGeometry::scan`]).
+    fn minima_of(
+        &self,
+        scan: &[Option<Slice>],
+        pose: &Pose,
+        side: Side,
+        surface: Surface,
+        yawed: bool,
+    ) -> Vec<Slice> {
         let n = scan.len() - 1;
         let mut out = Vec::new();
         for i in 1..n {
@@ -656,10 +673,11 @@ impl ContactGeometry {
     }
 
     /// The lowest point of the separation over the wheel profile range [a, b] (the slices of
-    /// [`ContactGeometry::scan`] inside it, refined).
+    /// the pose's `scan` inside it, refined).
     #[allow(clippy::too_many_arguments)]
     fn region_minimum(
         &self,
+        scan: &[Option<Slice>],
         pose: &Pose,
         side: Side,
         surface: Surface,
@@ -667,10 +685,10 @@ impl ContactGeometry {
         b: f64,
         yawed: bool,
     ) -> Option<Slice> {
-        let c = self
-            .scan(pose, side, surface, yawed)
-            .into_iter()
+        let c = scan
+            .iter()
             .flatten()
+            .copied()
             .filter(|x| x.s >= a && x.s <= b)
             .min_by(|p, q| p.g.total_cmp(&q.g))?;
         let (lo, hi) = ((c.s - SCAN_STEP).max(a), (c.s + SCAN_STEP).min(b));
@@ -728,15 +746,12 @@ impl ContactGeometry {
         }
         let yawed = psi != 0.0;
         let no_contact = |side| GeometryError::NoContact { side, y, psi };
-        let (phi, mr, ml) = match roll {
+        let phi = match roll {
             Roll::Prescribed(phi) => {
                 if !(phi.is_finite() && phi.abs() < 0.1) {
                     return Err(GeometryError::Input(format!("roll {phi} rad")));
                 }
-                let pose = Pose::new(y, psi, phi);
-                let mr = self.minima(&pose, Side::Right, surface, yawed);
-                let ml = self.minima(&pose, Side::Left, surface, yawed);
-                (phi, mr, ml)
+                phi
             }
             Roll::Equilibrium => {
                 let mut phi = 0.0;
@@ -795,13 +810,17 @@ impl ContactGeometry {
                         break;
                     }
                 }
-                let phi = result.unwrap_or(0.0);
-                let pose = Pose::new(y, psi, phi);
-                let mr = self.minima(&pose, Side::Right, surface, yawed);
-                let ml = self.minima(&pose, Side::Left, surface, yawed);
-                (phi, mr, ml)
+                result.unwrap_or(0.0)
             }
         };
+        // the final pose's scans serve the minima and the candidates' regions
+        let pose = Pose::new(y, psi, phi);
+        let (sr, sl) = (
+            self.scan(&pose, Side::Right, surface, yawed),
+            self.scan(&pose, Side::Left, surface, yawed),
+        );
+        let mr = self.minima_of(&sr, &pose, Side::Right, surface, yawed);
+        let ml = self.minima_of(&sl, &pose, Side::Left, surface, yawed);
         if mr.is_empty() {
             return Err(no_contact(Side::Right));
         }
@@ -809,9 +828,8 @@ impl ContactGeometry {
             return Err(no_contact(Side::Left));
         }
         let height = -mr[0].g.min(ml[0].g);
-        let pose = Pose::new(y, psi, phi);
-        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, height, yawed);
-        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, height, yawed);
+        let right = self.wheel_contact(&pose, Side::Right, surface, &mr, &sr, height, yawed);
+        let left = self.wheel_contact(&pose, Side::Left, surface, &ml, &sl, height, yawed);
         Ok(WheelsetContact {
             surface,
             y,
@@ -831,6 +849,7 @@ impl ContactGeometry {
         side: Side,
         surface: Surface,
         minima: &[Slice],
+        scan: &[Option<Slice>],
         height: f64,
         yawed: bool,
     ) -> WheelContact {
@@ -870,7 +889,7 @@ impl ContactGeometry {
                         }
                         Some(low)
                     }
-                    None => self.region_minimum(pose, side, surface, a, b, yawed),
+                    None => self.region_minimum(scan, pose, side, surface, a, b, yawed),
                 }
             };
             candidates[k] = match m {
