@@ -2149,15 +2149,10 @@ impl SectionsTable {
         out: &mut LocalSections,
     ) -> [f64; 2] {
         let slot = k.min(self.slots - 1);
-        self.lookup_slot_into(side, slot, y, psi, out);
+        let (nodes, w, wheel) = self.lookup_slot_into(side, slot, y, psi, out);
         if self.regions.is_empty() {
             return [f64::NEG_INFINITY, f64::INFINITY];
         }
-        let (nodes, w, _) = cell(&self.axis, y, psi);
-        let wheel = match side {
-            Side::Right => 0,
-            Side::Left => 1,
-        };
         let mut limits = [0.0; 2];
         for (node, wi) in nodes.iter().zip(w) {
             let r = self.regions[node * self.slots + slot][wheel];
@@ -2166,7 +2161,16 @@ impl SectionsTable {
         [limits[0].min(0.0), limits[1].max(0.0)]
     }
 
-    fn lookup_slot_into(&self, side: Side, slot: usize, y: f64, psi: f64, out: &mut LocalSections) {
+    /// Blends slot `slot` of `side` into `out`; returns the cell's nodes, their weights and the
+    /// wheel's index (for the candidates' region ranges).
+    fn lookup_slot_into(
+        &self,
+        side: Side,
+        slot: usize,
+        y: f64,
+        psi: f64,
+        out: &mut LocalSections,
+    ) -> ([usize; 4], [f64; 4], usize) {
         // The cell and weights of GeometryTable::lookup.
         let (nodes, w, _) = cell(&self.axis, y, psi);
         let wheel = match side {
@@ -2227,6 +2231,7 @@ impl SectionsTable {
             w[0] * ca(nodes[0]) + w[1] * ca(nodes[1]) + w[2] * ca(nodes[2]) + w[3] * ca(nodes[3]);
         out.psi = if side == Side::Right { psi } else { -psi };
         out.surface = self.surface;
+        (nodes, w, wheel)
     }
 
     /// As [`SectionsTable::lookup_into`], returning the sections.
