@@ -397,8 +397,8 @@ fn check_lateral_sum(n: usize, none: &Evaluation) -> (f64, f64) {
 /// partial correction brings the four vertical and lateral deviations within epsilon = 1 % (and
 /// leaves the speed difference alone); optimal correction brings J (6.5) to 2 % or less; a
 /// second engine (targets, preparation, all three methods) gives the same factors and
-/// deviations, to the bit.
-fn check_case(n: usize, check_none: impl Fn(&Evaluation, f64)) {
+/// deviations, to the bit. Returns partial correction's result for the case's own checks.
+fn check_case(n: usize, check_none: impl Fn(&Evaluation, f64)) -> Evaluation {
     let run = |n: usize| {
         let wall = std::time::Instant::now();
         let engine = case_engine(n);
@@ -458,19 +458,31 @@ fn check_case(n: usize, check_none: impl Fn(&Evaluation, f64)) {
     assert_eq!(optimal2.after.factors, o.factors);
     assert_eq!(pct(&optimal2.after), pct(o));
     assert_eq!(optimal2.plant_runs, optimal.plant_runs);
+    partial.after
 }
 
 /// Case 5 (4.82 mm cant deficiency): no correction with Table 6.2's sizes and signs, the
 /// lateral targets of opposite signs (inner wheel outwards, outer inwards), then the three
 /// methods.
+///
+/// Partial correction, the rollers turning together, leaves the longitudinal forces far above
+/// their targets on both wheels (section 6.3.1: it "does not allow controlling the deviation of
+/// the longitudinal contact forces"; Figure 6.11; section 6.4.2's reasons: the rollers cannot
+/// give the two wheels the track's different rolling distances, and the roller's radius varies
+/// with the contact point). Without correction the yaw reference's suspension preload holds the
+/// wheelset's couple near the targets' (+4 %), and the lateral forces' split is what is off
+/// (-32 / -20 %); the yaw factor that puts the split right (about 2.2) turns the couple to about
+/// +120 % on both wheels. The bound: more than +50 %.
 #[test]
 fn case_5_no_partial_and_optimal_correction() {
-    check_case(5, |none, _| {
+    let partial = check_case(5, |none, _| {
         check_no_correction_sizes(5, none);
         let (yl, yr) = check_lateral_sum(5, none);
         assert!(yl < 0.0 && yr > 0.0, "{yl} {yr}");
         check_no_correction_signs(none);
     });
+    let d = pct(&partial);
+    assert!(d[4] > 50.0 && d[5] > 50.0, "partial, longitudinal {d:?}");
 }
 
 /// Case 10 (456 mm cant deficiency) against Table 6.2's signs. The wheelset runs in hard flange
@@ -517,7 +529,7 @@ fn case_10_no_correction() {
 #[test]
 fn case_10_partial_and_optimal_correction() {
     let mu = differential_rig().config.contact.friction_coefficient;
-    check_case(10, |none, aoa| {
+    let _ = check_case(10, |none, aoa| {
         let d = check_no_correction_sizes(10, none);
         let (yl, yr) = check_lateral_sum(10, none);
         assert!(yl > 0.0 && yr > 0.0, "{yl} {yr}");
