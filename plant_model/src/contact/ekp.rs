@@ -29,8 +29,8 @@
 
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
-    ContactError, Curve, MAX_PATCHES, Material, PROFILE_END, Resolution, StripSet, WarmStart,
-    check_inputs, kp_p0, search_penetration,
+    ContactError, Curve, MAX_PATCHES, Material, PROFILE_END, Radii, Resolution, StripSet,
+    WarmStart, check_inputs, kp_p0, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -94,7 +94,7 @@ pub(crate) const DIP_NEGLIGIBLE: f64 = 1e-10;
 const NEWTON_STEP: f64 = 1e-9;
 
 /// The yawed strips' edges are taken once Newton's error after a step is below this, m
-/// ([`Yawed::strip_ends_newton`]), by the solves without the elastic refinement: 2e-9 of a
+/// ([`Yawed::strip_ends_newton_to`]), by the solves without the elastic refinement: 2e-9 of a
 /// strip's half-length of 5 mm. From the quadratic
 /// model's start the first step is 4e-8 m (median; 1e-7 at the 90th percentile, S1002 on the
 /// 1 m roller at 25 mrad), which leaves an error of about 1e-13 m, so one step takes most
@@ -123,7 +123,7 @@ pub(crate) struct Yawed {
     lowest: [f64; SECTION_SAMPLES],
     neglected: [bool; SECTION_SAMPLES],
     filled: [bool; SECTION_SAMPLES],
-    /// Newton's error at which [`Yawed::strip_ends_newton`] takes an end, m: 0 (every step to
+    /// Newton's error at which [`Yawed::strip_ends_newton_to`] takes an end, m: 0 (every step to
     /// below [`NEWTON_STEP`]), or [`NEWTON_ERROR`] in the force evaluations without the
     /// elastic refinement ([`force_at`]).
     pub(crate) newton_error: f64,
@@ -186,7 +186,7 @@ impl Yawed {
         let rail = matches!(s.surface, Surface::Rail);
         let z_rail = Curve::new(&s.y0, s.z_rail);
         // the radii are interpolated linearly only
-        let r_roller = Curve::linear_only(&s.y0, s.r_roller);
+        let r_roller = Radii::new(&s.y0, s.r_roller);
         let (sin, cos) = s.psi.sin_cos();
         let mut v = [0.0; SECTION_SAMPLES];
         for k in 0..SECTION_SAMPLES {
@@ -194,6 +194,13 @@ impl Yawed {
             let y0 = y * cos;
             // z_r and R_cr are sampled at the same y0: one interval search serves both
             let j = z_rail.index(y0);
+            // z_r's cubic and R_cr at y0, the interval's position found once on the roller
+            let (zr_cubic, r_cr) = if rail {
+                (z_rail.eval_at(j, y0).0, f64::INFINITY)
+            } else {
+                let (v, _, r) = z_rail.eval_with_radius_at(j, y0, &r_roller);
+                (v, r)
+            };
             let zr = if s.psi == 0.0 {
                 s.z_rail[k]
             } else {
@@ -204,12 +211,7 @@ impl Yawed {
                     s.z_rail[j].min(s.z_rail[j + 1]),
                     s.z_rail[j].max(s.z_rail[j + 1]),
                 );
-                z_rail.eval_at(j, y0).0.clamp(lo, hi)
-            };
-            let r_cr = if rail {
-                f64::INFINITY
-            } else {
-                r_roller.linear_at(j, y0)
+                zr_cubic.clamp(lo, hi)
             };
             let (h, _) = arc_height(r_cr, -y * sin);
             v[k] = s.z_wheel[k] + zr + h; // (3.7)
@@ -218,7 +220,7 @@ impl Yawed {
         Yawed {
             sec: Sections {
                 f: f.clone(),
-                r_wheel: Curve::linear_only(&s.y0, s.r_wheel),
+                r_wheel: Radii::new(&s.y0, s.r_wheel),
                 r_roller,
                 rail,
             },
@@ -495,15 +497,26 @@ impl Yawed {
 
     /// Rail/roller part of the rolling section of the strip at y, at x: `z_r(y0) + h(x0)`,
     /// with (3.5), (3.8) and the roller's rotation (3.9) in closed form, and its x-derivative.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn rail_rolling(&self, x: f64, y: f64) -> (f64, f64) {
         let y0 = x * self.sin + y * self.cos;
         let x0 = x * self.cos - y * self.sin;
         // z_r and R_cr are sampled at the same y0: one interval search serves both
         let k = self.z_rail.index(y0);
-        let (zr, dzr) = self.z_rail.eval_at(k, y0);
-        let (h, dh) = arc_height(self.roller_radius_at(k, y0), x0);
+        let (zr, dzr, rcr) = self.rail_at(k, y0);
+        let (h, dh) = arc_height(rcr, x0);
         (zr + h, dzr * self.sin + dh * self.cos)
+    }
+
+    /// z_r, its slope and R_cr (infinite on the rail) at y0 in the interval k of the samples.
+    #[inline(always)]
+    fn rail_at(&self, k: usize, y0: f64) -> (f64, f64, f64) {
+        if self.sec.rail {
+            let (zr, dzr) = self.z_rail.eval_at(k, y0);
+            (zr, dzr, f64::INFINITY)
+        } else {
+            self.z_rail.eval_with_radius_at(k, y0, &self.sec.r_roller)
+        }
     }
 
     /// [`Yawed::rail_rolling`] at the strip's centre (x = 0), with the rail profile's second
@@ -515,15 +528,15 @@ impl Yawed {
         let y0 = y * self.cos;
         let x0 = -(y * self.sin);
         let k = self.z_rail.index(y0);
-        let (zr, dzr) = self.z_rail.eval_at(k, y0);
-        let rcr = self.roller_radius_at(k, y0);
+        let (zr, dzr, second, rcr) = if self.sec.rail {
+            let (zr, dzr) = self.z_rail.eval_at(k, y0);
+            (zr, dzr, self.z_rail.second_at(k, y0), f64::INFINITY)
+        } else {
+            self.z_rail
+                .eval_second_with_radius_at(k, y0, &self.sec.r_roller)
+        };
         let (h, dh) = arc_height(rcr, x0);
-        (
-            zr + h,
-            dzr * self.sin + dh * self.cos,
-            self.z_rail.second_at(k, y0),
-            rcr,
-        )
+        (zr + h, dzr * self.sin + dh * self.cos, second, rcr)
     }
 
     /// R_cr at y0 in the interval k of the samples (infinite on the rail).
@@ -543,27 +556,30 @@ impl Yawed {
     /// g may be negative on a yawed strip that dips below its lateral section
     /// ([`Yawed::strip_floor`]): both solutions then lie on the same side of x = 0.
     fn strip_ends(&self, y: f64, g: f64) -> (f64, f64) {
+        self.strip_ends_at(self.sec.f.index(y), y, g)
+    }
+
+    /// [`Yawed::strip_ends`] with f's interval k = `f.index(y)` already found (that of the
+    /// radii and of z_r at y too: all are sampled at the same y).
+    #[inline]
+    fn strip_ends_at(&self, k: usize, y: f64, g: f64) -> (f64, f64) {
         if self.sin == 0.0 {
-            self.strip_ends_unyawed(y, g)
+            self.strip_ends_unyawed(k, y, g)
         } else {
-            self.strip_ends_newton(y, g)
+            self.strip_ends_newton_to(k, y, g, self.newton_error)
         }
     }
 
-    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw), each end taken
-    /// once Newton's error after a step is below `newton_error`.
-    fn strip_ends_newton(&self, y: f64, g: f64) -> (f64, f64) {
-        self.strip_ends_newton_to(y, g, self.newton_error)
-    }
-
-    /// [`Yawed::strip_ends_newton`], each end taken once Newton's error after a step,
+    /// [`Yawed::strip_ends`] by the quadratic model and Newton steps (any yaw), with f's
+    /// interval k at y given, each end taken once Newton's error after a step,
     /// `|curv / der| step^2` (the quadratic model's curvature over the slope at the step's
-    /// start), is below `error`, or the step below [`NEWTON_STEP`].
-    fn strip_ends_newton_to(&self, y: f64, g: f64, error: f64) -> (f64, f64) {
+    /// start), is below `error` (`newton_error` in the solves), or the step below
+    /// [`NEWTON_STEP`].
+    fn strip_ends_newton_to(&self, k: usize, y: f64, g: f64, error: f64) -> (f64, f64) {
         if g <= 0.0 && self.sin == 0.0 {
             return (0.0, 0.0);
         }
-        let rcw = self.sec.r_wheel.linear(y);
+        let rcw = self.sec.r_wheel.linear_at(k, y);
         let (r0, slope, second, rcr) = self.rail_centre(y);
         let mut curv = 0.5 / rcw + 0.5 * second * self.sin * self.sin;
         if rcr.is_finite() {
@@ -615,13 +631,12 @@ impl Yawed {
     /// `p^2 - q^2 = R_cw^2 - R_cr^2` give `R_cw - p = g (2 R_cr - g) / (2 C)` without
     /// cancellation, and `x^2 = (R_cw - p)(R_cw + p)`; on the rail (R_cr infinite)
     /// `R_cw - p = g`. The strip is symmetric about x = 0.
-    fn strip_ends_unyawed(&self, y: f64, g: f64) -> (f64, f64) {
+    fn strip_ends_unyawed(&self, k: usize, y: f64, g: f64) -> (f64, f64) {
         if g <= 0.0 {
             return (0.0, 0.0);
         }
-        let rcw = self.sec.r_wheel.linear(y);
-        let k0 = self.z_rail.index(y);
-        let rcr = self.roller_radius_at(k0, y);
+        let rcw = self.sec.r_wheel.linear_at(k, y);
+        let rcr = self.roller_radius_at(k, y);
         let below = if rcr.is_finite() {
             g * (2.0 * rcr - g) / (2.0 * (rcw + rcr - g))
         } else {
@@ -846,7 +861,7 @@ fn ekp_strips(
         df[i] = dfi;
         d2f[i] = f.second_at(k, set.y[i]);
         g[i] = mode.g(fi, set.y[i]);
-        let (xt, xl) = y.strip_ends(set.y[i], mode.g_signed(fi, set.y[i]));
+        let (xt, xl) = y.strip_ends_at(k, set.y[i], mode.g_signed(fi, set.y[i]));
         set.x_trail[i] = xt;
         set.x_lead[i] = xl;
         h[i] = 0.5 * (xl - xt);
@@ -856,7 +871,7 @@ fn ekp_strips(
     let (f_ref, df_ref) = f.eval_at(k_ref, iv.y_ref);
     let curv_ref = (df_ref, f.second_at(k_ref, iv.y_ref));
     let g_ref = mode.g(f_ref, iv.y_ref);
-    let (xt_ref, xl_ref) = y.strip_ends(iv.y_ref, mode.g_signed(f_ref, iv.y_ref));
+    let (xt_ref, xl_ref) = y.strip_ends_at(k_ref, iv.y_ref, mode.g_signed(f_ref, iv.y_ref));
     let h_ref = 0.5 * (xl_ref - xt_ref);
     set.x_ref = 0.5 * (xl_ref + xt_ref);
     set.y_ref = iv.y_ref;
@@ -1558,8 +1573,9 @@ mod tests {
                     let t = -15e-3 + k as f64 * 0.75e-3;
                     for gap in [1e-6, 2e-5, 1e-4, 1e-3] {
                         // Newton to its last step (the rounding of the residual)
-                        let (a0, b0) = y.strip_ends_newton_to(t, gap, 0.0);
-                        let (a1, b1) = y.strip_ends_unyawed(t, gap);
+                        let k = y.sec.f.index(t);
+                        let (a0, b0) = y.strip_ends_newton_to(k, t, gap, 0.0);
+                        let (a1, b1) = y.strip_ends_unyawed(k, t, gap);
                         assert!(b0 > 0.0 && a0 < 0.0, "{a0} {b0}");
                         assert_eq!(a1, -b1);
                         // Newton's residual `R_cw - w + ...` cancels to rounding of R_cw:
@@ -1567,8 +1583,9 @@ mod tests {
                         let scale = 4.0 * f64::EPSILON * 0.25 / b0;
                         worst = worst.max((b1 - b0).abs().max((a1 - a0).abs()) / scale);
                     }
-                    assert_eq!(y.strip_ends_unyawed(t, 0.0), (0.0, 0.0));
-                    assert_eq!(y.strip_ends_unyawed(t, -1e-5), (0.0, 0.0));
+                    let k = y.sec.f.index(t);
+                    assert_eq!(y.strip_ends_unyawed(k, t, 0.0), (0.0, 0.0));
+                    assert_eq!(y.strip_ends_unyawed(k, t, -1e-5), (0.0, 0.0));
                 }
             }
         }

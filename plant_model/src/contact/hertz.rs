@@ -104,8 +104,8 @@ pub fn curvatures(sections: &LocalSections) -> (f64, f64) {
 #[cfg(test)]
 fn curvatures_at_o_from_curves(sections: &LocalSections) -> (f64, f64) {
     let f = sum_section(sections);
-    let rw = Curve::new(&sections.y0, sections.r_wheel);
-    let rr = Curve::new(&sections.y0, sections.r_roller);
+    let rw = super::normal::Radii::new(&sections.y0, sections.r_wheel);
+    let rr = super::normal::Radii::new(&sections.y0, sections.r_roller);
     let rail = matches!(sections.surface, Surface::Rail);
     (
         0.5 * (1.0 / rw.linear(0.0) + 1.0 / super::normal::radius_at(&rr, rail, 0.0)),

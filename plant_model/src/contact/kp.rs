@@ -17,8 +17,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::normal::{
-    ContactError, Curve, InfluenceRule, MAX_PATCHES, Material, Resolution, StripSet, WarmStart,
-    check_inputs, kp_p0, radius_at, scale_pressure, search_penetration,
+    ContactError, Curve, InfluenceRule, MAX_PATCHES, Material, Radii, Resolution, StripSet,
+    WarmStart, check_inputs, kp_p0, radius_at, scale_pressure, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, Surface, hertz};
 
@@ -120,8 +120,8 @@ fn vertex(f: &Curve, k: usize) -> f64 {
 /// Shared data of one solve: the distance function f of (3.2) and the rolling radii.
 pub(crate) struct Sections {
     pub f: Curve,
-    pub r_wheel: Curve,
-    pub r_roller: Curve,
+    pub r_wheel: Radii,
+    pub r_roller: Radii,
     pub rail: bool,
 }
 
@@ -135,8 +135,8 @@ impl Sections {
         Sections {
             f: Curve::new(&s.y0, v),
             // radii are read by linear interpolation only (`radius_at`)
-            r_wheel: Curve::linear_only(&s.y0, s.r_wheel),
-            r_roller: Curve::linear_only(&s.y0, s.r_roller),
+            r_wheel: Radii::new(&s.y0, s.r_wheel),
+            r_roller: Radii::new(&s.y0, s.r_roller),
             rail: matches!(s.surface, Surface::Rail),
         }
     }

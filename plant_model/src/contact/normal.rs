@@ -306,6 +306,27 @@ pub(crate) fn check_inputs(
 }
 
 fn validate_sections(s: &LocalSections) -> Result<(), ContactError> {
+    // every test at once without branches (valid sections, the usual case); which one fails
+    // by the loop below
+    let mut valid = true;
+    for k in 0..SECTION_SAMPLES {
+        valid &= s.y0[k].is_finite() & s.z_wheel[k].is_finite() & s.z_rail[k].is_finite();
+        valid &= s.r_wheel[k].is_finite() & (s.r_wheel[k] > 0.0);
+        valid &= !s.r_roller[k].is_nan() & (s.r_roller[k] > 0.0);
+    }
+    for k in 1..SECTION_SAMPLES {
+        valid &= s.y0[k] > s.y0[k - 1];
+    }
+    if !valid {
+        return validate_sections_each(s);
+    }
+    validate_angles(s)
+}
+
+/// [`validate_sections`] sample by sample, the first failing test's error.
+#[cold]
+#[inline(never)]
+fn validate_sections_each(s: &LocalSections) -> Result<(), ContactError> {
     for k in 0..SECTION_SAMPLES {
         if !(s.y0[k].is_finite() && s.z_wheel[k].is_finite() && s.z_rail[k].is_finite()) {
             return Err(ContactError::InvalidSections(
@@ -328,6 +349,11 @@ fn validate_sections(s: &LocalSections) -> Result<(), ContactError> {
             ));
         }
     }
+    validate_angles(s)
+}
+
+/// The tests of [`validate_sections`] after the samples': the extent about O and the angles.
+fn validate_angles(s: &LocalSections) -> Result<(), ContactError> {
     if !(s.y0[0] < 0.0 && s.y0[SECTION_SAMPLES - 1] > 0.0) {
         return Err(ContactError::InvalidSections(
             "the sections must extend on both sides of O (y0 = 0)",
@@ -380,19 +406,6 @@ impl Curve {
         }
     }
 
-    /// The curve through `v` for [`Curve::linear`] / [`Curve::linear_at`] only (the radii): its
-    /// slopes and second derivatives are left 0, so [`Curve::eval`] and [`Curve::second`] do
-    /// not apply.
-    pub fn linear_only(y: &[f64; SECTION_SAMPLES], v: [f64; SECTION_SAMPLES]) -> Self {
-        Curve {
-            y: *y,
-            v,
-            d1: [0.0; SECTION_SAMPLES],
-            d2: [0.0; SECTION_SAMPLES],
-            hint: Cell::new(SECTION_SAMPLES / 2),
-        }
-    }
-
     /// The curve through the values `v` at the same samples, in place: what
     /// [`Curve::new`]`(&self.y, *v)` gives.
     pub fn set_values(&mut self, v: &[f64; SECTION_SAMPLES]) {
@@ -403,37 +416,7 @@ impl Curve {
     /// Index k with y[k] <= t < y[k+1], clamped to [0, n-2].
     #[inline(always)]
     pub fn index(&self, t: f64) -> usize {
-        const LAST: usize = SECTION_SAMPLES - 2;
-        const MAX_WALK: usize = 6;
-        let y = &self.y;
-        let mut k = self.hint.get();
-        let mut steps = 0;
-        loop {
-            if k > 0 && (y[k] > t || t.is_nan()) {
-                k -= 1;
-            } else if k < LAST && y[k + 1] <= t {
-                k += 1;
-            } else {
-                break;
-            }
-            steps += 1;
-            if steps > MAX_WALK {
-                k = self.search(t);
-                break;
-            }
-        }
-        self.hint.set(k);
-        k
-    }
-
-    /// [`Curve::index`] by a binary search (far from the last interval).
-    #[cold]
-    #[inline(never)]
-    fn search(&self, t: f64) -> usize {
-        self.y
-            .partition_point(|&yy| yy <= t)
-            .saturating_sub(1)
-            .min(SECTION_SAMPLES - 2)
+        walk_index(&self.y, &self.hint, t)
     }
 
     /// Value and first derivative at t (linear extrapolation outside the samples).
@@ -448,6 +431,12 @@ impl Curve {
     pub fn eval_at(&self, k: usize, t: f64) -> (f64, f64) {
         let h = self.y[k + 1] - self.y[k];
         let s = (t - self.y[k]) / h;
+        self.eval_at_position(k, t, h, s)
+    }
+
+    /// [`Curve::eval_at`] with the interval's length h and t's position s in it given.
+    #[inline(always)]
+    fn eval_at_position(&self, k: usize, t: f64, h: f64, s: f64) -> (f64, f64) {
         if !(0.0..=1.0).contains(&s) {
             let (yk, vk, dk) = if s < 0.0 {
                 (self.y[0], self.v[0], self.d1[0])
@@ -468,6 +457,28 @@ impl Curve {
         (val, der)
     }
 
+    /// [`Curve::eval_at`] and `r`'s [`Radii::linear_at`] at t in the interval k (r sampled at
+    /// the same y), the interval's position of t found once: the same values as the separate
+    /// calls.
+    #[inline(always)]
+    pub fn eval_with_radius_at(&self, k: usize, t: f64, r: &Radii) -> (f64, f64, f64) {
+        let h = self.y[k + 1] - self.y[k];
+        let s = (t - self.y[k]) / h;
+        let (val, der) = self.eval_at_position(k, t, h, s);
+        (val, der, r.linear_at_position(k, s))
+    }
+
+    /// [`Curve::eval_with_radius_at`] and [`Curve::second_at`].
+    #[inline(always)]
+    pub fn eval_second_with_radius_at(&self, k: usize, t: f64, r: &Radii) -> (f64, f64, f64, f64) {
+        let h = self.y[k + 1] - self.y[k];
+        let s = (t - self.y[k]) / h;
+        let (val, der) = self.eval_at_position(k, t, h, s);
+        let sc = s.clamp(0.0, 1.0);
+        let second = self.d2[k] * (1.0 - sc) + self.d2[k + 1] * sc;
+        (val, der, second, r.linear_at_position(k, s))
+    }
+
     #[inline]
     pub fn value(&self, t: f64) -> f64 {
         self.eval(t).0
@@ -484,19 +495,6 @@ impl Curve {
     pub fn second_at(&self, k: usize, t: f64) -> f64 {
         let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
         self.d2[k] * (1.0 - s) + self.d2[k + 1] * s
-    }
-
-    /// Linear interpolation (for radii).
-    #[inline]
-    pub fn linear(&self, t: f64) -> f64 {
-        self.linear_at(self.index(t), t)
-    }
-
-    /// [`Curve::linear`] with the interval k = [`Curve::index`]`(t)` already found.
-    #[inline]
-    pub fn linear_at(&self, k: usize, t: f64) -> f64 {
-        let s = ((t - self.y[k]) / (self.y[k + 1] - self.y[k])).clamp(0.0, 1.0);
-        self.v[k] * (1.0 - s) + self.v[k + 1] * s
     }
 
     /// Where the curve crosses `level` between `a` (value below it) and `b` (value at or above
@@ -534,6 +532,90 @@ impl Curve {
             }
         }
         0.5 * (a + b)
+    }
+}
+
+/// Index k with `y[k] <= t < y[k+1]`, clamped to [0, n-2], walked from the last one found
+/// (`hint`, updated): the interval a binary search gives.
+#[inline(always)]
+fn walk_index(y: &[f64; SECTION_SAMPLES], hint: &Cell<usize>, t: f64) -> usize {
+    const LAST: usize = SECTION_SAMPLES - 2;
+    const MAX_WALK: usize = 6;
+    let mut k = hint.get();
+    // the last interval again (a NaN fails both tests)
+    if k <= LAST && y[k] <= t && t < y[k + 1] {
+        return k;
+    }
+    let mut steps = 0;
+    loop {
+        if k > 0 && (y[k] > t || t.is_nan()) {
+            k -= 1;
+        } else if k < LAST && y[k + 1] <= t {
+            k += 1;
+        } else {
+            break;
+        }
+        steps += 1;
+        if steps > MAX_WALK {
+            k = search_index(y, t);
+            break;
+        }
+    }
+    hint.set(k);
+    k
+}
+
+/// [`walk_index`] by a binary search (far from the last interval).
+#[cold]
+#[inline(never)]
+fn search_index(y: &[f64; SECTION_SAMPLES], t: f64) -> usize {
+    y.partition_point(|&yy| yy <= t)
+        .saturating_sub(1)
+        .min(SECTION_SAMPLES - 2)
+}
+
+/// A sampled radius of the lateral coordinate (R_cw, R_cr), interpolated linearly, with the
+/// interval search of [`Curve`].
+#[derive(Clone)]
+pub(crate) struct Radii {
+    pub y: [f64; SECTION_SAMPLES],
+    pub v: [f64; SECTION_SAMPLES],
+    hint: Cell<usize>,
+}
+
+impl Radii {
+    pub fn new(y: &[f64; SECTION_SAMPLES], v: [f64; SECTION_SAMPLES]) -> Self {
+        Radii {
+            y: *y,
+            v,
+            hint: Cell::new(SECTION_SAMPLES / 2),
+        }
+    }
+
+    /// Index k with y[k] <= t < y[k+1], clamped to [0, n-2] (as [`Curve::index`]).
+    #[inline(always)]
+    pub fn index(&self, t: f64) -> usize {
+        walk_index(&self.y, &self.hint, t)
+    }
+
+    /// Linear interpolation.
+    #[inline]
+    pub fn linear(&self, t: f64) -> f64 {
+        self.linear_at(self.index(t), t)
+    }
+
+    /// [`Radii::linear`] with the interval k = [`Radii::index`]`(t)` already found (of these
+    /// radii or of a curve sampled at the same y).
+    #[inline]
+    pub fn linear_at(&self, k: usize, t: f64) -> f64 {
+        self.linear_at_position(k, (t - self.y[k]) / (self.y[k + 1] - self.y[k]))
+    }
+
+    /// [`Radii::linear_at`] with t's position s in the interval k given (unclamped).
+    #[inline(always)]
+    fn linear_at_position(&self, k: usize, s: f64) -> f64 {
+        let s = s.clamp(0.0, 1.0);
+        self.v[k] * (1.0 - s) + self.v[k + 1] * s
     }
 }
 
@@ -612,7 +694,7 @@ pub(crate) const PROFILE_END: f64 = 0.1;
 /// Rolling radius at a lateral position as stored in the sections (R_cw or R_cr); an infinite
 /// radius (rail) stays infinite.
 #[inline]
-pub(crate) fn radius_at(c: &Curve, rail: bool, t: f64) -> f64 {
+pub(crate) fn radius_at(c: &Radii, rail: bool, t: f64) -> f64 {
     if rail { f64::INFINITY } else { c.linear(t) }
 }
 
@@ -701,11 +783,22 @@ impl StripSet {
 
     #[inline(always)]
     fn integrals_on_lanes(&self) -> (f64, f64) {
+        // the real-time strips' element count as a constant, so their loops unroll (the same
+        // operations)
+        if self.m == REALTIME_ELEMENTS {
+            self.integrals_of(REALTIME_ELEMENTS)
+        } else {
+            self.integrals_of(self.m)
+        }
+    }
+
+    /// [`StripSet::integrals`] with m = `self.m` elements per strip.
+    #[inline(always)]
+    fn integrals_of(&self, m: usize) -> (f64, f64) {
         let mut i_n = 0.0;
         let mut i_d = 0.0;
         let dy = self.dy;
         let c = self.p_ref;
-        let m = self.m;
         let (shape, shape_sum) = element_shape(m);
         let mut q = [0.0; ELEMENTS];
         for i in 0..self.n {
@@ -826,13 +919,23 @@ impl StripSet {
     /// Writes the strips and the pressure `p0 * amp * sqrt(...)` into `patch` and fills its
     /// derived fields. Returns the force carried.
     pub fn write_patch(&self, p0: f64, penetration: f64, patch: &mut Patch) -> f64 {
+        // the real-time strips' element count as a constant (the same operations)
+        if self.m == REALTIME_ELEMENTS {
+            self.write_patch_of(REALTIME_ELEMENTS, p0, penetration, patch)
+        } else {
+            self.write_patch_of(self.m, p0, penetration, patch)
+        }
+    }
+
+    /// [`StripSet::write_patch`] with m = `self.m` elements per strip.
+    #[inline(always)]
+    fn write_patch_of(&self, m: usize, p0: f64, penetration: f64, patch: &mut Patch) -> f64 {
         patch.n_strips = self.n;
-        patch.n_elements = self.m;
+        patch.n_elements = m;
         patch.dy = self.dy;
         patch.y = self.y;
         patch.x_lead = self.x_lead;
         patch.x_trail = self.x_trail;
-        let m = self.m;
         let (shape, _) = element_shape(m);
         for i in 0..STRIPS {
             let len = self.x_lead[i] - self.x_trail[i];
@@ -857,7 +960,7 @@ impl StripSet {
 /// `shape[j] = sqrt((j + 1/2) (m - j - 1/2))` for `j < m`: the semi-ellipse `sqrt(h^2 - u^2)` of
 /// a strip of half-length h at the centres of its m elements, in units of the element length
 /// `2 h / m`; and its sum.
-#[inline]
+#[inline(always)]
 fn element_shape(m: usize) -> ([f64; ELEMENTS], f64) {
     const { assert!(ELEMENTS.is_multiple_of(2), "the integrals run two lanes") };
     let mut shape = [0.0; ELEMENTS];
@@ -930,6 +1033,18 @@ pub(crate) fn kp_p0(material: &Material, delta_local: f64, i_delta: f64) -> f64 
 /// semi-axes of a filled patch. The equivalent ellipse has the patch's area and the ratio of
 /// semi-axes a/b of its largest strip length to its width.
 pub(crate) fn finish_patch(patch: &mut Patch) {
+    // the real-time strips' element count as a constant (the same operations)
+    let ne = patch.elements();
+    if ne == REALTIME_ELEMENTS {
+        finish_patch_of(patch, REALTIME_ELEMENTS)
+    } else {
+        finish_patch_of(patch, ne)
+    }
+}
+
+/// [`finish_patch`] with ne = `patch.elements()` elements per strip.
+#[inline(always)]
+fn finish_patch_of(patch: &mut Patch, ne: usize) {
     let mut area = 0.0;
     let mut force = 0.0;
     let mut p_max: f64 = 0.0;
@@ -950,7 +1065,6 @@ pub(crate) fn finish_patch(patch: &mut Patch) {
         l_max = l_max.max(len);
         y_lo = y_lo.min(patch.y[i] - 0.5 * patch.dy);
         y_hi = y_hi.max(patch.y[i] + 0.5 * patch.dy);
-        let ne = patch.elements();
         let de = da / ne as f64;
         let mut s = 0.0;
         for &p in patch.p[i][..ne].iter() {
