@@ -2203,17 +2203,17 @@ impl SectionsTable {
         // metre one sample inside the profile's end, which the yawed sections turn into
         // interpenetration). On a node the node's own sections come back.
         let blend_surface = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
-            blend(array, dst);
             let (a, b, c, d) = corners(array);
-            let far = |x: f64, wi: f64| if wi > 0.0 { x } else { 0.0 };
+            let on = [w[0] > 0.0, w[1] > 0.0, w[2] > 0.0, w[3] > 0.0];
+            let far = |x: f64, on: bool| if on { x } else { 0.0 };
+            // the blend and the test in one branch-free pass (vector lanes)
             for k in 0..n {
-                let top = far(a[k], w[0])
-                    .max(far(b[k], w[1]))
-                    .max(far(c[k], w[2]))
-                    .max(far(d[k], w[3]));
-                if top >= FAR {
-                    dst[k] = FAR;
-                }
+                let v = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
+                let top = far(a[k], on[0])
+                    .max(far(b[k], on[1]))
+                    .max(far(c[k], on[2]))
+                    .max(far(d[k], on[3]));
+                dst[k] = if top >= FAR { FAR } else { v };
             }
         };
         let roller = self.surface != Surface::Rail;

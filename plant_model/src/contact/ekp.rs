@@ -149,9 +149,17 @@ type Model = (f64, f64, f64, f64);
 /// profile (below the geometry's far sentinel).
 #[inline]
 fn window_defined(v: &[f64; SECTION_SAMPLES], k: usize) -> bool {
-    v[k.saturating_sub(1)..(k + 3).min(SECTION_SAMPLES)]
-        .iter()
-        .all(|&v| v < PROFILE_END)
+    if (1..=SECTION_SAMPLES - 3).contains(&k) {
+        // the four values inside the array, tested without branches
+        (v[k - 1] < PROFILE_END)
+            & (v[k] < PROFILE_END)
+            & (v[k + 1] < PROFILE_END)
+            & (v[k + 2] < PROFILE_END)
+    } else {
+        v[k.saturating_sub(1)..(k + 3).min(SECTION_SAMPLES)]
+            .iter()
+            .all(|&v| v < PROFILE_END)
+    }
 }
 
 impl Yawed {
@@ -479,8 +487,8 @@ impl Yawed {
             return 0.0;
         }
         let w = (rcw * rcw - x * x).sqrt();
-        let (zr, _) = z.eval_at(k, y0);
-        let (h, _) = arc_height(self.roller_radius_at(k, y0), x * self.cos - y * self.sin);
+        let (zr, _, rcr) = self.rail_at(k, y0);
+        let (h, _) = arc_height(rcr, x * self.cos - y * self.sin);
         let r = zr + h;
         (rcw - w + r - r0).min(0.0)
     }
@@ -522,7 +530,7 @@ impl Yawed {
     /// [`Yawed::rail_rolling`] at the strip's centre (x = 0), with the rail profile's second
     /// derivative and R_cr there: `(z_r(0, y), slope, z_r''(y cos psi), R_cr)`, one interval
     /// search for all (the same values as the separate evaluations).
-    #[inline]
+    #[inline(always)]
     fn rail_centre(&self, y: f64) -> (f64, f64, f64, f64) {
         // rail_rolling's y0 and x0 at x = 0
         let y0 = y * self.cos;

@@ -643,32 +643,36 @@ fn derivatives(
     // derivative the defined neighbour's, as at the array's ends; a sample with no defined
     // neighbour gets neither.
     let end = |k: usize| v[k] >= PROFILE_END;
-    for k in 1..n - 1 {
-        if end(k) {
-            continue;
-        }
-        match (end(k - 1), end(k + 1)) {
-            (true, false) => {
-                d1[k] = (v[k + 1] - v[k]) / (y[k + 1] - y[k]);
-                d2[k] = if k + 2 < n && !end(k + 2) {
-                    d2[k + 1]
-                } else {
-                    0.0
-                };
+    // nothing to mend where no sample lies beyond a profile (tested without branches)
+    let beyond = v.iter().fold(false, |b, &x| b | (x >= PROFILE_END));
+    if beyond {
+        for k in 1..n - 1 {
+            if end(k) {
+                continue;
             }
-            (false, true) => {
-                d1[k] = (v[k] - v[k - 1]) / (y[k] - y[k - 1]);
-                d2[k] = if k >= 2 && !end(k - 2) {
-                    d2[k - 1]
-                } else {
-                    0.0
-                };
+            match (end(k - 1), end(k + 1)) {
+                (true, false) => {
+                    d1[k] = (v[k + 1] - v[k]) / (y[k + 1] - y[k]);
+                    d2[k] = if k + 2 < n && !end(k + 2) {
+                        d2[k + 1]
+                    } else {
+                        0.0
+                    };
+                }
+                (false, true) => {
+                    d1[k] = (v[k] - v[k - 1]) / (y[k] - y[k - 1]);
+                    d2[k] = if k >= 2 && !end(k - 2) {
+                        d2[k - 1]
+                    } else {
+                        0.0
+                    };
+                }
+                (true, true) => {
+                    d1[k] = 0.0;
+                    d2[k] = 0.0;
+                }
+                (false, false) => {}
             }
-            (true, true) => {
-                d1[k] = 0.0;
-                d2[k] = 0.0;
-            }
-            (false, false) => {}
         }
     }
     // the array's ends, after the interior (their second derivatives are the neighbours')
