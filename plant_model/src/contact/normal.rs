@@ -542,9 +542,24 @@ fn walk_index(y: &[f64; SECTION_SAMPLES], hint: &Cell<usize>, t: f64) -> usize {
     const LAST: usize = SECTION_SAMPLES - 2;
     const MAX_WALK: usize = 6;
     let mut k = hint.get();
-    // the last interval again (a NaN fails both tests)
-    if k <= LAST && y[k] <= t && t < y[k + 1] {
-        return k;
+    // the last interval again, or its neighbour (a NaN fails every test and walks)
+    if k <= LAST {
+        if y[k] <= t {
+            if t < y[k + 1] {
+                return k;
+            }
+            if k == LAST || k + 1 == LAST || t < y[k + 2] {
+                // t >= y[LAST + 1] clamps to the last interval
+                let up = (k + 1).min(LAST);
+                hint.set(up);
+                return up;
+            }
+        } else if t < y[k] && (k <= 1 || y[k - 1] <= t) {
+            // t < y[0] clamps to the first interval
+            let down = k.saturating_sub(1);
+            hint.set(down);
+            return down;
+        }
     }
     let mut steps = 0;
     loop {
@@ -620,8 +635,35 @@ impl Radii {
 }
 
 /// The three-point slopes and second derivatives of [`Curve`] for the values v at the samples y.
-#[inline]
 fn derivatives(
+    y: &[f64; SECTION_SAMPLES],
+    v: &[f64; SECTION_SAMPLES],
+    d1: &mut [f64; SECTION_SAMPLES],
+    d2: &mut [f64; SECTION_SAMPLES],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::has_avx2() {
+        // SAFETY: the processor has AVX2 (checked just above).
+        return unsafe { derivatives_avx2(y, v, d1, d2) };
+    }
+    derivatives_on_lanes(y, v, d1, d2)
+}
+
+/// [`derivatives`] compiled for AVX2 (its slopes four lanes wide); the same operations, so the
+/// same results.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn derivatives_avx2(
+    y: &[f64; SECTION_SAMPLES],
+    v: &[f64; SECTION_SAMPLES],
+    d1: &mut [f64; SECTION_SAMPLES],
+    d2: &mut [f64; SECTION_SAMPLES],
+) {
+    derivatives_on_lanes(y, v, d1, d2)
+}
+
+#[inline(always)]
+fn derivatives_on_lanes(
     y: &[f64; SECTION_SAMPLES],
     v: &[f64; SECTION_SAMPLES],
     d1: &mut [f64; SECTION_SAMPLES],
