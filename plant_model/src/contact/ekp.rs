@@ -30,7 +30,7 @@
 use super::kp::{Interval, Sections, hertz_guess, intervals, sets_force, write_patches};
 use super::normal::{
     ContactError, Curve, MAX_PATCHES, Material, PROFILE_END, Radii, Resolution, StripSet,
-    WarmStart, check_inputs, kp_p0, search_penetration,
+    WarmStart, check_inputs, kp_p0, max_nonzero, search_penetration,
 };
 use super::{LocalSections, Patch, SECTION_SAMPLES, STRIPS, Surface};
 
@@ -136,7 +136,7 @@ fn arc_height(r: f64, x0: f64) -> (f64, f64) {
     if !r.is_finite() {
         return (0.0, 0.0);
     }
-    let q = (r * r - x0 * x0).max(r * r * 1e-6);
+    let q = max_nonzero(r * r - x0 * x0, r * r * 1e-6);
     let s = q.sqrt();
     (r - s, x0 / s)
 }
@@ -321,16 +321,14 @@ impl Yawed {
         let mut neglected = [false; N];
         let mut exact_below = f64::INFINITY;
         let z = &self.z_rail;
-        let rcw_max = self.sec.r_wheel.v.iter().fold(0.0_f64, |a, &r| a.max(r));
+        // a.max(r) and a.min(r) of the accumulator a, never NaN (a NaN r leaves it), by one
+        // comparison each
+        let rcw_max = (self.sec.r_wheel.v.iter()).fold(0.0_f64, |a, &r| if r > a { r } else { a });
         let inv_rcr = if self.sec.rail {
             0.0
         } else {
-            1.0 / self
-                .sec
-                .r_roller
-                .v
-                .iter()
-                .fold(f64::INFINITY, |a, &r| a.min(r))
+            1.0 / (self.sec.r_roller.v.iter())
+                .fold(f64::INFINITY, |a, &r| if r < a { r } else { a })
         };
         let mut slope = [0.0; N - 1];
         for i in 0..N - 1 {
@@ -410,7 +408,7 @@ impl Yawed {
         if rcr.is_finite() {
             curv += 0.5 * self.cos * self.cos / rcr;
         }
-        (rcw, r0, slope, curv.max(0.25 / rcw))
+        (rcw, r0, slope, max_nonzero(curv, 0.25 / rcw))
     }
 
     /// `min over x of [z_w(x) + z_r(x, y) - z_r(0, y)]` (<= 0): how far the strip at y dips
@@ -593,7 +591,7 @@ impl Yawed {
         if rcr.is_finite() {
             curv += 0.5 * self.cos * self.cos / rcr;
         }
-        let curv = curv.max(0.25 / rcw);
+        let curv = max_nonzero(curv, 0.25 / rcw);
         let disc2 = slope * slope + 4.0 * curv * g;
         if disc2 <= 0.0 {
             return (0.0, 0.0);

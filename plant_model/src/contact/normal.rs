@@ -733,6 +733,13 @@ fn derivatives_on_lanes(
     d2[b] = if end(b - 1) { 0.0 } else { d2[b - 1] };
 }
 
+/// `a.max(b)` for a `b` that is neither NaN nor zero, by one comparison: b where a is NaN, as
+/// `f64::max`, and no tie between zeros of two signs.
+#[inline(always)]
+pub(crate) fn max_nonzero(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// Section samples at or above this height lie beyond a profile (the geometry's far sentinel,
 /// [`crate::geometry::FAR`], 1 m): no contact can reach them.
 pub(crate) const PROFILE_END: f64 = 0.1;
@@ -955,7 +962,7 @@ impl StripSet {
             let mut s = 0.0;
             for k in 0..K {
                 let rx = xc + half * t[k];
-                s += w[k] / (rx * rx + ry2).max(floor2).sqrt();
+                s += w[k] / max_nonzero(rx * rx + ry2, floor2).sqrt();
             }
             sum += self.amp[i] * half * half * s;
         }
@@ -1115,7 +1122,10 @@ fn finish_patch_of(patch: &mut Patch, ne: usize) {
         let mut s = 0.0;
         for &p in patch.p[i][..ne].iter() {
             s += p;
-            p_max = p_max.max(p);
+            // p_max.max(p) (p_max is never NaN; a NaN p leaves it), one comparison
+            if p > p_max {
+                p_max = p;
+            }
         }
         force += s * de;
     }
