@@ -758,9 +758,13 @@ fn width_case(y: &Yawed, delta: f64) -> Result<WidthCase, ContactError> {
         if !(f.v[k - 1] < delta && f.v[k] < delta && f.v[k + 1] < delta) {
             continue;
         }
-        let cu = compressed_curvature(-f.d1[k], -f.d2[k]);
-        if cu < -1e-6 * c_ref {
-            negative = true;
+        // U's compressed curvature has the sign of -f'' (its denominator is positive): it is
+        // computed only where f'' < 0 (or NaN) and until one negative is found
+        if !negative && (f.d2[k] < 0.0 || f.d2[k].is_nan()) {
+            let cu = compressed_curvature(-f.d1[k], -f.d2[k]);
+            if cu < -1e-6 * c_ref {
+                negative = true;
+            }
         }
         if f.v[k] <= f.v[k - 1] && f.v[k] < f.v[k + 1] {
             if h_idx[0] == usize::MAX || f.v[k] < f.v[h_idx[0]] {
@@ -855,7 +859,6 @@ fn ekp_strips(
     set.place(iv.ya, iv.yb, res);
     let n = set.n;
     let mut g = [0.0; STRIPS];
-    let mut h = [0.0; STRIPS];
     let mut xc = [0.0; STRIPS];
     // f's slope and second derivative at the strips, for the corrections' curvature (one
     // interval search per strip for all three)
@@ -870,7 +873,6 @@ fn ekp_strips(
         let (xt, xl) = y.strip_ends_at(k, set.y[i], mode.g_signed(fi, set.y[i]));
         set.x_trail[i] = xt;
         set.x_lead[i] = xl;
-        h[i] = 0.5 * (xl - xt);
         xc[i] = 0.5 * (xl + xt);
     }
     let k_ref = f.index(iv.y_ref);
