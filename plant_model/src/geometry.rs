@@ -2192,10 +2192,14 @@ impl SectionsTable {
                 at(nodes[3], array),
             )
         };
+        // the bilinear blend of the four corners' sample k
+        let mix = |(a, b, c, d): (&[f64], &[f64], &[f64], &[f64]), k: usize| {
+            w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k]
+        };
         let blend = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
-            let (a, b, c, d) = corners(array);
-            for k in 0..n {
-                dst[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
+            let corners = corners(array);
+            for (k, v) in dst.iter_mut().enumerate() {
+                *v = mix(corners, k);
             }
         };
         // A surface sample is defined only where it is at every node of the cell that weighs
@@ -2203,12 +2207,12 @@ impl SectionsTable {
         // metre one sample inside the profile's end, which the yawed sections turn into
         // interpenetration). On a node the node's own sections come back.
         let blend_surface = |array: usize, dst: &mut [f64; SECTION_SAMPLES]| {
-            let (a, b, c, d) = corners(array);
+            let corners @ (a, b, c, d) = corners(array);
             let on = [w[0] > 0.0, w[1] > 0.0, w[2] > 0.0, w[3] > 0.0];
             let far = |x: f64, on: bool| if on { x } else { 0.0 };
             // the blend and the test in one branch-free pass (vector lanes)
             for k in 0..n {
-                let v = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
+                let v = mix(corners, k);
                 let top = far(a[k], on[0])
                     .max(far(b[k], on[1]))
                     .max(far(c[k], on[2]))
